@@ -1,0 +1,340 @@
+//! `config.json` of a checkpoint directory: model dimensions, the HAMLET parts, the embodiment
+//! (cameras, state and action layout) and the memory mode.
+//!
+//! Field names follow the role of each part in GR00T N1.5 so that a real checkpoint's
+//! configuration maps onto this one field by field; `PolicyConfig::tiny()` is `hamlet-tiny`.
+
+use serde::{Deserialize, Serialize};
+
+/// How the policy uses the past. Parsed from and written as the strings of the gRPC contract.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MemoryMode {
+    /// Moment tokens + memory module over the last T steps (the paper's method).
+    Hamlet,
+    /// The current frame only (history 1): the GR00T N1.5 row of the paper's tables.
+    SingleFrame,
+    /// The backbone sees the image tokens of T frames (stride = one inference call) at once.
+    MultiFrame,
+}
+
+impl MemoryMode {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            MemoryMode::Hamlet => "hamlet",
+            MemoryMode::SingleFrame => "single_frame",
+            MemoryMode::MultiFrame => "multi_frame",
+        }
+    }
+}
+
+impl std::str::FromStr for MemoryMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "hamlet" => Ok(MemoryMode::Hamlet),
+            "single_frame" => Ok(MemoryMode::SingleFrame),
+            "multi_frame" => Ok(MemoryMode::MultiFrame),
+            other => Err(format!(
+                "unknown memory mode {other:?}: expected \"hamlet\", \"single_frame\" or \"multi_frame\""
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for MemoryMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Attention mask of the memory module.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MemoryMask {
+    /// A token sees every token of its own timestep and of earlier ones (the authors' code).
+    BlockCausal,
+    /// Plain token-level causal mask (the paper's text; kept for the ablation).
+    TokenCausal,
+}
+
+impl MemoryMask {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            MemoryMask::BlockCausal => "block_causal",
+            MemoryMask::TokenCausal => "token_causal",
+        }
+    }
+}
+
+/// SigLIP vision tower (post-LN ViT).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VisionConfig {
+    /// Square input side in pixels; camera images are resized to this.
+    pub image_size: usize,
+    pub patch_size: usize,
+    pub hidden_size: usize,
+    pub num_layers: usize,
+    pub num_heads: usize,
+    pub intermediate_size: usize,
+    pub layer_norm_eps: f64,
+}
+
+impl VisionConfig {
+    pub fn patches_per_image(&self) -> usize {
+        (self.image_size / self.patch_size).pow(2)
+    }
+}
+
+/// Qwen3-style causal language model; only the first `num_layers` layers are kept.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LanguageConfig {
+    pub vocab_size: usize,
+    pub hidden_size: usize,
+    pub num_layers: usize,
+    pub num_heads: usize,
+    pub num_kv_heads: usize,
+    pub head_dim: usize,
+    pub intermediate_size: usize,
+    pub rms_norm_eps: f64,
+    pub rope_theta: f64,
+}
+
+/// The memory module over T·n_m moment outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MemoryConfig {
+    pub num_layers: usize,
+    pub num_heads: usize,
+    pub ffn_dim: usize,
+    pub mask: MemoryMask,
+    pub rope_theta: f64,
+    /// RMSNorm clamps mean(x²) at this value: `x * rsqrt(max(mean(x²), eps)) * w`.
+    pub norm_eps: f64,
+}
+
+/// HAMLET's additions to the backbone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HamletConfig {
+    /// n_m: learned moment tokens appended after the prompt.
+    pub moment_tokens: usize,
+    /// T: steps of history the memory module sees (current step included).
+    pub history_length: usize,
+    pub memory: MemoryConfig,
+}
+
+/// GR00T N1.5's flow-matching action head.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActionHeadConfig {
+    /// k: actions per chunk.
+    pub action_horizon: usize,
+    /// State vectors are zero-padded to this width before the state encoder.
+    pub max_state_dim: usize,
+    /// Actions live in this width inside the head; the first `action_dim` are returned.
+    pub max_action_dim: usize,
+    /// Per-embodiment tables (`W` [embodiment, in, out]); index 0 is the served embodiment.
+    pub num_embodiments: usize,
+    /// Width of state/action/future tokens (GR00T's `input_embedding_dim`).
+    pub input_embedding_dim: usize,
+    /// Hidden width of the state encoder, action encoder and decoder (GR00T's `hidden_size`).
+    pub hidden_size: usize,
+    /// Learned future tokens between the state token and the action tokens.
+    pub future_tokens: usize,
+    /// Self-attention blocks over the VL tokens after `vlln`.
+    pub vl_self_attention_layers: usize,
+    pub dit_layers: usize,
+    pub dit_heads: usize,
+    pub dit_head_dim: usize,
+    /// Width of the DiT output (GR00T's `output_dim`), decoded to actions.
+    pub dit_output_dim: usize,
+    /// Channels of the sinusoidal timestep features fed to the timestep embedder.
+    pub timestep_channels: usize,
+    /// Length of the learned position embedding on action tokens.
+    pub max_seq_len: usize,
+    pub num_inference_steps: usize,
+    /// Flow-matching time is discretised into this many buckets.
+    pub num_timestep_buckets: usize,
+}
+
+impl ActionHeadConfig {
+    pub fn dit_inner_dim(&self) -> usize {
+        self.dit_heads * self.dit_head_dim
+    }
+}
+
+/// One camera the policy expects, as in the gRPC `CameraSpec`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CameraSpec {
+    pub name: String,
+    pub height: u32,
+    pub width: u32,
+}
+
+/// The robot the checkpoint was trained for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EmbodimentConfig {
+    /// Cameras in the order their image tokens enter the backbone.
+    pub cameras: Vec<CameraSpec>,
+    pub state_dim: usize,
+    pub action_dim: usize,
+    pub state_names: Vec<String>,
+    pub action_names: Vec<String>,
+    /// Instructions the model was trained on (reported in metadata; not a whitelist).
+    #[serde(default)]
+    pub instructions: Vec<String>,
+}
+
+/// The whole `config.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyConfig {
+    pub model_name: String,
+    pub memory_mode: MemoryMode,
+    pub vision: VisionConfig,
+    pub language: LanguageConfig,
+    pub hamlet: HamletConfig,
+    pub action_head: ActionHeadConfig,
+    pub embodiment: EmbodimentConfig,
+}
+
+impl PolicyConfig {
+    /// `hamlet-tiny`: GR00T N1.5's structure at dimensions that train on a 2-core CPU, for the
+    /// tabletop simulator's embodiment (cameras `table` and `wrist`, 64×64 RGB).
+    pub fn tiny() -> Self {
+        let d = 128;
+        PolicyConfig {
+            model_name: "hamlet-tiny".into(),
+            memory_mode: MemoryMode::Hamlet,
+            vision: VisionConfig {
+                image_size: 64,
+                patch_size: 16,
+                hidden_size: 64,
+                num_layers: 2,
+                num_heads: 4,
+                intermediate_size: 256,
+                layer_norm_eps: 1e-6,
+            },
+            language: LanguageConfig {
+                vocab_size: 64,
+                hidden_size: d,
+                num_layers: 2,
+                num_heads: 4,
+                num_kv_heads: 2,
+                head_dim: 32,
+                intermediate_size: 384,
+                rms_norm_eps: 1e-6,
+                rope_theta: 1_000_000.0,
+            },
+            hamlet: HamletConfig {
+                moment_tokens: 4,
+                history_length: 4,
+                memory: MemoryConfig {
+                    num_layers: 2,
+                    num_heads: 4,
+                    ffn_dim: 4 * d,
+                    mask: MemoryMask::BlockCausal,
+                    rope_theta: 10_000.0,
+                    norm_eps: 1e-5,
+                },
+            },
+            action_head: ActionHeadConfig {
+                action_horizon: 16,
+                max_state_dim: 8,
+                max_action_dim: 8,
+                num_embodiments: 1,
+                input_embedding_dim: 128,
+                hidden_size: 128,
+                future_tokens: 8,
+                vl_self_attention_layers: 1,
+                dit_layers: 4,
+                dit_heads: 4,
+                dit_head_dim: 32,
+                dit_output_dim: 128,
+                timestep_channels: 256,
+                max_seq_len: 64,
+                num_inference_steps: 4,
+                num_timestep_buckets: 1000,
+            },
+            embodiment: EmbodimentConfig {
+                cameras: vec![
+                    CameraSpec { name: "table".into(), height: 64, width: 64 },
+                    CameraSpec { name: "wrist".into(), height: 64, width: 64 },
+                ],
+                state_dim: 4,
+                action_dim: 4,
+                state_names: ["x", "y", "z", "gripper"].map(String::from).to_vec(),
+                action_names: ["dx", "dy", "dz", "gripper"].map(String::from).to_vec(),
+                instructions: Vec::new(),
+            },
+        }
+    }
+
+    /// Backbone feature width d (the language model's hidden size).
+    pub fn feature_dim(&self) -> usize {
+        self.language.hidden_size
+    }
+
+    /// Checks relations between fields that serde cannot; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let v = &self.vision;
+        let l = &self.language;
+        let h = &self.hamlet;
+        let a = &self.action_head;
+        let e = &self.embodiment;
+        let check = |ok: bool, msg: String| if ok { Ok(()) } else { Err(msg) };
+        check(v.patch_size > 0 && v.image_size % v.patch_size == 0,
+            format!("vision.image_size {} must be a multiple of vision.patch_size {}", v.image_size, v.patch_size))?;
+        check(v.num_heads > 0 && v.hidden_size % v.num_heads == 0,
+            format!("vision.hidden_size {} must be divisible by vision.num_heads {}", v.hidden_size, v.num_heads))?;
+        check(l.num_kv_heads > 0 && l.num_heads % l.num_kv_heads == 0,
+            format!("language.num_heads {} must be a multiple of language.num_kv_heads {}", l.num_heads, l.num_kv_heads))?;
+        check(l.head_dim % 2 == 0, format!("language.head_dim {} must be even (RoPE)", l.head_dim))?;
+        check(h.moment_tokens > 0, "hamlet.moment_tokens must be at least 1".into())?;
+        check(h.history_length > 0, "hamlet.history_length must be at least 1".into())?;
+        check(h.memory.num_heads > 0 && l.hidden_size % h.memory.num_heads == 0 && (l.hidden_size / h.memory.num_heads) % 2 == 0,
+            format!("language.hidden_size {} must split into hamlet.memory.num_heads {} heads of even width", l.hidden_size, h.memory.num_heads))?;
+        check(e.state_dim <= a.max_state_dim,
+            format!("embodiment.state_dim {} exceeds action_head.max_state_dim {}", e.state_dim, a.max_state_dim))?;
+        check(e.action_dim <= a.max_action_dim,
+            format!("embodiment.action_dim {} exceeds action_head.max_action_dim {}", e.action_dim, a.max_action_dim))?;
+        check(a.action_horizon <= a.max_seq_len,
+            format!("action_head.action_horizon {} exceeds action_head.max_seq_len {}", a.action_horizon, a.max_seq_len))?;
+        check(!e.cameras.is_empty(), "embodiment.cameras must name at least one camera".into())?;
+        check(e.state_names.len() == e.state_dim,
+            format!("embodiment.state_names has {} names for state_dim {}", e.state_names.len(), e.state_dim))?;
+        check(e.action_names.len() == e.action_dim,
+            format!("embodiment.action_names has {} names for action_dim {}", e.action_names.len(), e.action_dim))?;
+        check(a.num_inference_steps > 0, "action_head.num_inference_steps must be at least 1".into())?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiny_is_valid_and_round_trips_through_json() {
+        let cfg = PolicyConfig::tiny();
+        cfg.validate().unwrap();
+        let json = serde_json::to_string_pretty(&cfg).unwrap();
+        let back: PolicyConfig = serde_json::from_str(&json).unwrap();
+        assert_eq!(cfg, back);
+        assert!(json.contains("\"memory_mode\": \"hamlet\""));
+        assert!(json.contains("\"mask\": \"block_causal\""));
+    }
+
+    #[test]
+    fn memory_mode_parses_contract_strings() {
+        for m in [MemoryMode::Hamlet, MemoryMode::SingleFrame, MemoryMode::MultiFrame] {
+            assert_eq!(m.as_str().parse::<MemoryMode>().unwrap(), m);
+        }
+        let err = "hamletx".parse::<MemoryMode>().unwrap_err();
+        assert!(err.contains("hamletx") && err.contains("single_frame"));
+    }
+
+    #[test]
+    fn validate_names_the_field() {
+        let mut cfg = PolicyConfig::tiny();
+        cfg.embodiment.state_dim = 99;
+        assert!(cfg.validate().unwrap_err().contains("embodiment.state_dim"));
+    }
+}

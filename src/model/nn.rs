@@ -1,0 +1,265 @@
+//! Small layers shared by every part of the model.
+//!
+//! They are written with primitive tensor ops only (no fused custom kernels) so that the same
+//! code path trains with candle's autograd and serves; at `hamlet-tiny` size the fused kernels
+//! would not pay for a second code path.
+
+use candle_core::{DType, Device, Module, Result, Tensor, D};
+use candle_nn::{Init, VarBuilder};
+
+/// Standard deviation of GR00T/HAMLET's Linear init, N(0, 0.02).
+pub const INIT_STD: f64 = 0.02;
+
+/// `y = x Wᵀ + b` with `W` [out, in] (PyTorch layout), initialised N(0, 0.02) and zero bias when
+/// the builder creates weights.
+#[derive(Debug, Clone)]
+pub struct Linear {
+    weight: Tensor,
+    bias: Option<Tensor>,
+}
+
+impl Linear {
+    pub fn new(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
+        let weight = vb.get_with_hints((out_dim, in_dim), "weight", Init::Randn { mean: 0.0, stdev: INIT_STD })?;
+        let bias = if bias { Some(vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?) } else { None };
+        Ok(Linear { weight, bias })
+    }
+
+    /// A Linear whose weight and bias start at zero (AdaLN-style gates).
+    pub fn zeros(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
+        let weight = vb.get_with_hints((out_dim, in_dim), "weight", Init::Const(0.0))?;
+        let bias = if bias { Some(vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?) } else { None };
+        Ok(Linear { weight, bias })
+    }
+
+    pub fn from_tensors(weight: Tensor, bias: Option<Tensor>) -> Self {
+        Linear { weight, bias }
+    }
+
+    pub fn weight(&self) -> &Tensor {
+        &self.weight
+    }
+}
+
+impl Module for Linear {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let w = self.weight.t()?;
+        let y = match x.dims() {
+            [b1, b2, m, k] => x.reshape((b1 * b2 * m, *k))?.matmul(&w)?.reshape((*b1, *b2, *m, ()))?,
+            [b, m, k] => x.reshape((b * m, *k))?.matmul(&w)?.reshape((*b, *m, ()))?,
+            _ => x.matmul(&w)?,
+        };
+        match &self.bias {
+            Some(b) => y.broadcast_add(b),
+            None => Ok(y),
+        }
+    }
+}
+
+/// How an RMSNorm keeps the denominator away from zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RmsEps {
+    /// `x * rsqrt(mean(x²) + eps)` (Qwen3, LLaMA).
+    Add(f64),
+    /// `x * rsqrt(max(mean(x²), eps))` (HAMLET's memory module).
+    Clamp(f64),
+}
+
+/// RMSNorm over the last dimension with a learned scale (initialised to 1).
+#[derive(Debug, Clone)]
+pub struct RmsNorm {
+    weight: Tensor,
+    eps: RmsEps,
+}
+
+impl RmsNorm {
+    pub fn new(dim: usize, eps: RmsEps, vb: VarBuilder) -> Result<Self> {
+        let weight = vb.get_with_hints(dim, "weight", Init::Const(1.0))?;
+        Ok(RmsNorm { weight, eps })
+    }
+}
+
+impl Module for RmsNorm {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mean_sq = x.sqr()?.mean_keepdim(D::Minus1)?;
+        let denom = match self.eps {
+            RmsEps::Add(eps) => (mean_sq + eps)?,
+            RmsEps::Clamp(eps) => mean_sq.maximum(eps)?,
+        };
+        x.broadcast_div(&denom.sqrt()?)?.broadcast_mul(&self.weight)
+    }
+}
+
+/// LayerNorm over the last dimension; `affine = false` is PyTorch's `elementwise_affine=False`.
+#[derive(Debug, Clone)]
+pub struct LayerNorm {
+    weight: Option<Tensor>,
+    bias: Option<Tensor>,
+    eps: f64,
+}
+
+impl LayerNorm {
+    pub fn new(dim: usize, eps: f64, affine: bool, vb: VarBuilder) -> Result<Self> {
+        if !affine {
+            return Ok(LayerNorm { weight: None, bias: None, eps });
+        }
+        let weight = vb.get_with_hints(dim, "weight", Init::Const(1.0))?;
+        let bias = vb.get_with_hints(dim, "bias", Init::Const(0.0))?;
+        Ok(LayerNorm { weight: Some(weight), bias: Some(bias), eps })
+    }
+}
+
+impl Module for LayerNorm {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mean = x.mean_keepdim(D::Minus1)?;
+        let centered = x.broadcast_sub(&mean)?;
+        let var = centered.sqr()?.mean_keepdim(D::Minus1)?;
+        let mut y = centered.broadcast_div(&(var + self.eps)?.sqrt()?)?;
+        if let Some(w) = &self.weight {
+            y = y.broadcast_mul(w)?;
+        }
+        if let Some(b) = &self.bias {
+            y = y.broadcast_add(b)?;
+        }
+        Ok(y)
+    }
+}
+
+/// cos and sin tables [S, head_dim] for rotate-half RoPE at the given positions.
+///
+/// Positions are explicit so the memory module can give all n_m tokens of a timestep the same
+/// position (`[0,0,0,0,1,1,1,1,…]`) while the language model uses `0..S`.
+pub fn rope_tables(positions: &[u32], head_dim: usize, theta: f64, device: &Device) -> Result<(Tensor, Tensor)> {
+    let half = head_dim / 2;
+    let inv_freq: Vec<f32> =
+        (0..half).map(|i| 1.0 / theta.powf(2.0 * i as f64 / head_dim as f64) as f32).collect();
+    let mut angles = Vec::with_capacity(positions.len() * head_dim);
+    for &p in positions {
+        // Both halves of a head share the frequencies: rotate-half pairs dimension i with i + hd/2.
+        let row: Vec<f32> = inv_freq.iter().map(|f| p as f32 * f).collect();
+        angles.extend_from_slice(&row);
+        angles.extend_from_slice(&row);
+    }
+    let angles = Tensor::from_vec(angles, (positions.len(), head_dim), device)?;
+    Ok((angles.cos()?, angles.sin()?))
+}
+
+/// Applies rotate-half RoPE (LLaMA's convention) to `x` [B, H, S, head_dim].
+pub fn apply_rope(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
+    let head_dim = x.dim(D::Minus1)?;
+    let half = head_dim / 2;
+    let x1 = x.narrow(D::Minus1, 0, half)?;
+    let x2 = x.narrow(D::Minus1, half, half)?;
+    let rotated = Tensor::cat(&[&x2.neg()?, &x1], D::Minus1)?;
+    x.broadcast_mul(cos)?.broadcast_add(&rotated.broadcast_mul(sin)?)
+}
+
+/// Additive attention mask value for "may not attend": large and finite so a fully masked row
+/// cannot produce NaN.
+pub const MASKED: f32 = -1e9;
+
+/// Softmax attention over [B, H, S, hd] queries and [B, H, S_kv, hd] keys/values with an
+/// optional additive mask broadcastable to [B, H, S, S_kv].
+pub fn attention(q: &Tensor, k: &Tensor, v: &Tensor, mask: Option<&Tensor>) -> Result<Tensor> {
+    let head_dim = q.dim(D::Minus1)?;
+    let scale = 1.0 / (head_dim as f64).sqrt();
+    let mut scores = (q.contiguous()?.matmul(&k.t()?.contiguous()?)? * scale)?;
+    if let Some(mask) = mask {
+        scores = scores.broadcast_add(mask)?;
+    }
+    let probs = softmax_last_dim(&scores)?;
+    probs.matmul(&v.contiguous()?)
+}
+
+/// Numerically stable softmax from primitive ops (differentiable).
+pub fn softmax_last_dim(x: &Tensor) -> Result<Tensor> {
+    let max = x.max_keepdim(D::Minus1)?;
+    let e = x.broadcast_sub(&max)?.exp()?;
+    e.broadcast_div(&e.sum_keepdim(D::Minus1)?)
+}
+
+/// [B, S, H·hd] → [B, H, S, hd].
+pub fn split_heads(x: &Tensor, heads: usize) -> Result<Tensor> {
+    let (b, s, w) = x.dims3()?;
+    x.reshape((b, s, heads, w / heads))?.transpose(1, 2)
+}
+
+/// [B, H, S, hd] → [B, S, H·hd].
+pub fn merge_heads(x: &Tensor) -> Result<Tensor> {
+    let (b, h, s, hd) = x.dims4()?;
+    x.transpose(1, 2)?.contiguous()?.reshape((b, s, h * hd))
+}
+
+/// Repeats each KV head `n_rep` times for grouped-query attention: [B, H_kv, S, hd] → [B, H_kv·n_rep, S, hd].
+pub fn repeat_kv(x: &Tensor, n_rep: usize) -> Result<Tensor> {
+    if n_rep == 1 {
+        return Ok(x.clone());
+    }
+    let (b, h, s, hd) = x.dims4()?;
+    x.unsqueeze(2)?.expand((b, h, n_rep, s, hd))?.reshape((b, h * n_rep, s, hd))
+}
+
+/// Additive causal mask [S, S]: position i sees positions ≤ i.
+pub fn causal_mask(s: usize, device: &Device) -> Result<Tensor> {
+    let v: Vec<f32> = (0..s).flat_map(|i| (0..s).map(move |j| if j <= i { 0.0 } else { MASKED })).collect();
+    Tensor::from_vec(v, (s, s), device)
+}
+
+pub fn silu(x: &Tensor) -> Result<Tensor> {
+    x.silu()
+}
+
+/// GELU with the tanh approximation (PyTorch's `approximate="tanh"`, diffusers' "gelu-approximate").
+pub fn gelu_tanh(x: &Tensor) -> Result<Tensor> {
+    x.gelu()
+}
+
+/// Scalar f32 tensor helper for tests and fixtures.
+pub fn to_f32(x: &Tensor) -> Result<Tensor> {
+    x.to_dtype(DType::F32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rms_norm_clamp_differs_from_add_only_near_zero() -> Result<()> {
+        let dev = Device::Cpu;
+        let clamp = RmsNorm { weight: Tensor::ones(2, DType::F32, &dev)?, eps: RmsEps::Clamp(1e-5) };
+        let x = Tensor::new(&[[3.0f32, 4.0]], &dev)?;
+        let y = clamp.forward(&x)?.to_vec2::<f32>()?;
+        let rms = (12.5f32).sqrt();
+        assert!((y[0][0] - 3.0 / rms).abs() < 1e-6 && (y[0][1] - 4.0 / rms).abs() < 1e-6);
+        let tiny = Tensor::new(&[[1e-4f32, 0.0]], &dev)?;
+        let y = clamp.forward(&tiny)?.to_vec2::<f32>()?;
+        assert!((y[0][0] - 1e-4 / (1e-5f32).sqrt()).abs() < 1e-6);
+        Ok(())
+    }
+
+    #[test]
+    fn rope_at_position_zero_is_identity_and_rotates_pairs_half_apart() -> Result<()> {
+        let dev = Device::Cpu;
+        let x = Tensor::arange(0f32, 8.0, &dev)?.reshape((1, 1, 2, 4))?;
+        let (cos, sin) = rope_tables(&[0, 1], 4, 10_000.0, &dev)?;
+        let y = apply_rope(&x, &cos, &sin)?.to_vec3::<f32>()?.remove(0);
+        assert_eq!(y[0], vec![0.0, 1.0, 2.0, 3.0]);
+        // position 1: pair (x0, x2) rotated by angle 1, pair (x1, x3) by 1e-2.
+        let (c, s) = (1f32.cos(), 1f32.sin());
+        assert!((y[1][0] - (4.0 * c - 6.0 * s)).abs() < 1e-5);
+        assert!((y[1][2] - (6.0 * c + 4.0 * s)).abs() < 1e-5);
+        Ok(())
+    }
+
+    #[test]
+    fn masked_attention_ignores_masked_keys() -> Result<()> {
+        let dev = Device::Cpu;
+        let q = Tensor::ones((1, 1, 2, 2), DType::F32, &dev)?;
+        let k = Tensor::new(&[[[[1f32, 0.0], [0.0, 1.0]]]], &dev)?;
+        let v = Tensor::new(&[[[[1f32, 1.0], [5.0, 5.0]]]], &dev)?;
+        let out = attention(&q, &k, &v, Some(&causal_mask(2, &dev)?))?.to_vec3::<f32>()?;
+        assert_eq!(out[0][0], vec![1.0, 1.0]);
+        assert!((out[0][1][0] - 3.0).abs() < 1e-6);
+        Ok(())
+    }
+}

@@ -1,0 +1,5 @@
+//! Episodes: the per-episode history FIFO ([`history`]) and the concurrent episode store.
+
+pub mod history;
+
+pub use history::EpisodeMemory;
