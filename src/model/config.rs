@@ -183,6 +183,15 @@ pub struct EmbodimentConfig {
     pub instructions: Vec<String>,
 }
 
+/// The instructions of the tabletop simulator's tasks (`clients/python/hamlet_sim`), which the
+/// built-in model's closed word-level vocabulary is built from.
+pub const SIM_INSTRUCTIONS: [&str; 4] = [
+    "pick up the cube and place it on the other side, twice, then return",
+    "pick up the cube and place it on the other side, three times, then return",
+    "cover the cube with the nearest cup, then stack the other cup on top",
+    "swap the two cubes using the auxiliary site",
+];
+
 /// The whole `config.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyConfig {
@@ -262,7 +271,7 @@ impl PolicyConfig {
                 action_dim: 4,
                 state_names: ["x", "y", "z", "gripper"].map(String::from).to_vec(),
                 action_names: ["dx", "dy", "dz", "gripper"].map(String::from).to_vec(),
-                instructions: Vec::new(),
+                instructions: SIM_INSTRUCTIONS.map(String::from).to_vec(),
             },
         }
     }

@@ -1,1 +1,259 @@
-//! (in progress)
+//! The SigLIP vision tower (a post-LN ViT without a class token), under the weight names of
+//! `backbone.eagle_model.vision_model.vision_model.*` in a GR00T N1.5 checkpoint.
+//!
+//! Dataflow: patchify (a stride-p convolution, written as unfold + matmul so autograd sees only
+//! primitive ops) → + learned position embedding → pre-norm encoder layers
+//! (`x += attn(layer_norm1(x))`, `x += mlp(layer_norm2(x))`, MLP with tanh-GELU as SigLIP's
+//! `gelu_pytorch_tanh`) → `post_layernorm`. Patches are numbered row-major.
+
+use candle_core::{bail, Module, Result, Tensor};
+use candle_nn::{Init, VarBuilder};
+
+use super::config::VisionConfig;
+use super::nn::{attention, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear, INIT_STD};
+
+/// Patch embedding: a `Conv2d(3, d_v, kernel = stride = p)` plus a learned position per patch.
+#[derive(Debug, Clone)]
+struct Embeddings {
+    /// `[d_v, 3·p·p]`: the conv kernel `[d_v, 3, p, p]` flattened in (channel, row, column) order,
+    /// the same order in which [`Embeddings::patchify`] lays out a patch.
+    patch_weight: Tensor,
+    patch_bias: Tensor,
+    position: Tensor,
+    patch_size: usize,
+    image_size: usize,
+}
+
+impl Embeddings {
+    fn new(cfg: &VisionConfig, vb: VarBuilder) -> Result<Self> {
+        let (d, p) = (cfg.hidden_size, cfg.patch_size);
+        let pe = vb.pp("patch_embedding");
+        let weight = pe.get_with_hints((d, 3, p, p), "weight", Init::Randn { mean: 0.0, stdev: INIT_STD })?;
+        let patch_bias = pe.get_with_hints(d, "bias", Init::Const(0.0))?;
+        let position = vb.pp("position_embedding").get_with_hints(
+            (cfg.patches_per_image(), d),
+            "weight",
+            Init::Randn { mean: 0.0, stdev: INIT_STD },
+        )?;
+        Ok(Embeddings {
+            patch_weight: weight.reshape((d, 3 * p * p))?,
+            patch_bias,
+            position,
+            patch_size: p,
+            image_size: cfg.image_size,
+        })
+    }
+
+    /// `[N, 3, H, W]` → `[N, (H/p)·(W/p), 3·p·p]`, patches row-major.
+    fn patchify(&self, pixels: &Tensor) -> Result<Tensor> {
+        let (n, c, h, w) = pixels.dims4()?;
+        let p = self.patch_size;
+        let (gh, gw) = (h / p, w / p);
+        pixels
+            .reshape((n, c, gh, p, gw, p))?
+            .permute((0, 2, 4, 1, 3, 5))?
+            .contiguous()?
+            .reshape((n, gh * gw, c * p * p))
+    }
+
+    fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
+        let (_, c, h, w) = pixels.dims4()?;
+        if c != 3 || h != self.image_size || w != self.image_size {
+            bail!(
+                "vision input: expected pixels [N, 3, {s}, {s}] (vision.image_size {s}), found {:?}",
+                pixels.dims(),
+                s = self.image_size
+            );
+        }
+        let patches = self.patchify(pixels)?;
+        let x = Linear::from_tensors(self.patch_weight.clone(), Some(self.patch_bias.clone())).forward(&patches)?;
+        x.broadcast_add(&self.position)
+    }
+}
+
+#[derive(Debug, Clone)]
+struct SelfAttention {
+    q_proj: Linear,
+    k_proj: Linear,
+    v_proj: Linear,
+    out_proj: Linear,
+    heads: usize,
+}
+
+impl SelfAttention {
+    fn new(cfg: &VisionConfig, vb: VarBuilder) -> Result<Self> {
+        let d = cfg.hidden_size;
+        Ok(SelfAttention {
+            q_proj: Linear::new(d, d, true, vb.pp("q_proj"))?,
+            k_proj: Linear::new(d, d, true, vb.pp("k_proj"))?,
+            v_proj: Linear::new(d, d, true, vb.pp("v_proj"))?,
+            out_proj: Linear::new(d, d, true, vb.pp("out_proj"))?,
+            heads: cfg.num_heads,
+        })
+    }
+}
+
+impl Module for SelfAttention {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let q = split_heads(&self.q_proj.forward(x)?, self.heads)?;
+        let k = split_heads(&self.k_proj.forward(x)?, self.heads)?;
+        let v = split_heads(&self.v_proj.forward(x)?, self.heads)?;
+        // Every patch sees every patch: no mask.
+        self.out_proj.forward(&merge_heads(&attention(&q, &k, &v, None)?)?)
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Mlp {
+    fc1: Linear,
+    fc2: Linear,
+}
+
+impl Module for Mlp {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.fc2.forward(&gelu_tanh(&self.fc1.forward(x)?)?)
+    }
+}
+
+#[derive(Debug, Clone)]
+struct EncoderLayer {
+    layer_norm1: LayerNorm,
+    self_attn: SelfAttention,
+    layer_norm2: LayerNorm,
+    mlp: Mlp,
+}
+
+impl EncoderLayer {
+    fn new(cfg: &VisionConfig, vb: VarBuilder) -> Result<Self> {
+        let (d, eps) = (cfg.hidden_size, cfg.layer_norm_eps);
+        Ok(EncoderLayer {
+            layer_norm1: LayerNorm::new(d, eps, true, vb.pp("layer_norm1"))?,
+            self_attn: SelfAttention::new(cfg, vb.pp("self_attn"))?,
+            layer_norm2: LayerNorm::new(d, eps, true, vb.pp("layer_norm2"))?,
+            mlp: Mlp {
+                fc1: Linear::new(d, cfg.intermediate_size, true, vb.pp("mlp").pp("fc1"))?,
+                fc2: Linear::new(cfg.intermediate_size, d, true, vb.pp("mlp").pp("fc2"))?,
+            },
+        })
+    }
+}
+
+impl Module for EncoderLayer {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let x = (x + self.self_attn.forward(&self.layer_norm1.forward(x)?)?)?;
+        &x + self.mlp.forward(&self.layer_norm2.forward(&x)?)?
+    }
+}
+
+/// SigLIP's vision transformer; `forward` returns every patch token after `post_layernorm`
+/// (GR00T feeds all of them, not a pooled vector, to the connector).
+#[derive(Debug, Clone)]
+pub struct VisionModel {
+    embeddings: Embeddings,
+    layers: Vec<EncoderLayer>,
+    post_layernorm: LayerNorm,
+    cfg: VisionConfig,
+}
+
+impl VisionModel {
+    /// `vb` is at `backbone.eagle_model.vision_model.vision_model`.
+    pub fn new(cfg: &VisionConfig, vb: VarBuilder) -> Result<Self> {
+        if cfg.patch_size == 0 || cfg.image_size % cfg.patch_size != 0 {
+            bail!(
+                "vision.image_size {} must be a positive multiple of vision.patch_size {}",
+                cfg.image_size,
+                cfg.patch_size
+            );
+        }
+        if cfg.num_heads == 0 || cfg.hidden_size % cfg.num_heads != 0 {
+            bail!("vision.hidden_size {} must be divisible by vision.num_heads {}", cfg.hidden_size, cfg.num_heads);
+        }
+        let embeddings = Embeddings::new(cfg, vb.pp("embeddings"))?;
+        let enc = vb.pp("encoder").pp("layers");
+        let layers = (0..cfg.num_layers).map(|i| EncoderLayer::new(cfg, enc.pp(i))).collect::<Result<Vec<_>>>()?;
+        let post_layernorm = LayerNorm::new(cfg.hidden_size, cfg.layer_norm_eps, true, vb.pp("post_layernorm"))?;
+        Ok(VisionModel { embeddings, layers, post_layernorm, cfg: cfg.clone() })
+    }
+
+    /// Image tokens per view.
+    pub fn num_patches(&self) -> usize {
+        self.cfg.patches_per_image()
+    }
+
+    pub fn hidden_size(&self) -> usize {
+        self.cfg.hidden_size
+    }
+
+    /// `pixels` [N, 3, H, W] normalised to [-1, 1] → [N, n_patches, d_v].
+    pub fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
+        let mut x = self.embeddings.forward(pixels)?;
+        for layer in &self.layers {
+            x = layer.forward(&x)?;
+        }
+        self.post_layernorm.forward(&x)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::config::PolicyConfig;
+    use candle_core::{DType, Device, IndexOp};
+    use candle_nn::VarMap;
+
+    fn tiny_vision() -> Result<(VisionModel, VisionConfig)> {
+        let cfg = PolicyConfig::tiny().vision;
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        Ok((VisionModel::new(&cfg, vb)?, cfg))
+    }
+
+    #[test]
+    fn output_is_one_token_per_patch() -> Result<()> {
+        let (model, cfg) = tiny_vision()?;
+        let s = cfg.image_size;
+        let pixels = Tensor::randn(0f32, 0.5, (3, 3, s, s), &Device::Cpu)?;
+        let y = model.forward(&pixels)?;
+        assert_eq!(y.dims(), &[3, cfg.patches_per_image(), cfg.hidden_size]);
+        Ok(())
+    }
+
+    #[test]
+    fn patchify_matches_a_strided_convolution() -> Result<()> {
+        let dev = Device::Cpu;
+        let (model, cfg) = tiny_vision()?;
+        let (p, s, d) = (cfg.patch_size, cfg.image_size, cfg.hidden_size);
+        let pixels = Tensor::randn(0f32, 1.0, (2, 3, s, s), &dev)?;
+        let ours = model.embeddings.forward(&pixels)?.broadcast_sub(&model.embeddings.position)?;
+        let kernel = model.embeddings.patch_weight.reshape((d, 3, p, p))?;
+        let conv = pixels
+            .conv2d(&kernel, 0, p, 1, 1)?
+            .broadcast_add(&model.embeddings.patch_bias.reshape((1, d, 1, 1))?)?
+            .flatten_from(2)?
+            .transpose(1, 2)?;
+        let diff = (ours - conv)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>()?;
+        assert!(diff < 1e-4, "patchify differs from conv2d by {diff}");
+        Ok(())
+    }
+
+    #[test]
+    fn wrong_image_size_names_the_expected_shape() -> Result<()> {
+        let (model, _) = tiny_vision()?;
+        let err = model.forward(&Tensor::zeros((1, 3, 32, 32), DType::F32, &Device::Cpu)?).unwrap_err();
+        assert!(err.to_string().contains("[N, 3, 64, 64]"), "{err}");
+        Ok(())
+    }
+
+    #[test]
+    fn views_are_independent() -> Result<()> {
+        let (model, cfg) = tiny_vision()?;
+        let s = cfg.image_size;
+        let a = Tensor::randn(0f32, 0.5, (1, 3, s, s), &Device::Cpu)?;
+        let b = Tensor::randn(0f32, 0.5, (1, 3, s, s), &Device::Cpu)?;
+        let both = model.forward(&Tensor::cat(&[&a, &b], 0)?)?;
+        let alone = model.forward(&a)?;
+        let diff = (both.i(0..1)? - alone)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>()?;
+        assert!(diff < 1e-5);
+        Ok(())
+    }
+}
