@@ -26,5 +26,7 @@ pub mod proto {
         tonic::include_file_descriptor_set!("hamlet_v1_descriptor");
 }
 
+pub mod data;
+pub mod metrics;
 pub mod model;
 pub mod session;

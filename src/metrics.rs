@@ -26,6 +26,9 @@ use tokio::net::TcpListener;
 /// Stages of `hamlet_act_duration_seconds`, in the order of a request's life.
 pub const STAGES: [&str; 6] = ["queue", "decode", "backbone", "memory", "action_head", "total"];
 
+/// The RPCs of `hamlet.v1.PolicyService` (the `method` label of `hamlet_requests_total`).
+pub const METHODS: [&str; 5] = ["GetMetadata", "StartEpisode", "Act", "EndEpisode", "StreamAct"];
+
 /// Why an episode left the store (`hamlet_episodes_ended_total{reason}`).
 pub const END_REASONS: [&str; 3] = ["ended", "expired", "evicted"];
 
@@ -137,6 +140,9 @@ impl Metrics {
         }
         for reason in END_REASONS {
             episodes_ended.with_label_values(&[reason]);
+        }
+        for method in METHODS {
+            requests.with_label_values(&[method, "OK"]);
         }
         Ok(Metrics {
             registry,

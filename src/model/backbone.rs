@@ -88,6 +88,9 @@ impl Backbone {
         if c != 3 || h != s || w != s {
             bail!("backbone images: expected [B, V, {s}, {s}, 3] (vision.image_size {s}), found {:?}", images.dims());
         }
+        if !images.dtype().is_float() {
+            bail!("backbone images: expected float pixels in 0..1, found dtype {:?}", images.dtype());
+        }
         let dtype = self.moment_tokens.dtype();
         let pixels = images
             .to_dtype(dtype)?
@@ -224,12 +227,111 @@ mod tests {
     }
 
     #[test]
+    fn gradients_reach_moment_tokens_vision_and_embeddings() -> Result<()> {
+        let (bb, _, varmap) = tiny()?;
+        let tokens = Tensor::new(&[[2u32, 3, 4]], &Device::Cpu)?;
+        let y = bb.forward(&images(1, 2, 0.0)?, &tokens, true)?;
+        let (_, moments) = bb.split_moments(&y)?;
+        let grads = moments.sqr()?.mean_all()?.backward()?;
+        let data = varmap.data().lock().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        for name in [
+            "backbone.moment_tokens",
+            "backbone.eagle_model.vision_model.vision_model.embeddings.patch_embedding.weight",
+            "backbone.eagle_model.language_model.model.embed_tokens.weight",
+            "backbone.eagle_model.language_model.model.layers.0.self_attn.q_norm.weight",
+        ] {
+            let var = data.get(name).ok_or_else(|| candle_core::Error::Msg(format!("no var {name}")))?;
+            let g = grads.get(var.as_tensor()).ok_or_else(|| candle_core::Error::Msg(format!("no grad for {name}")))?;
+            let norm = g.sqr()?.sum_all()?.to_scalar::<f32>()?;
+            assert!(norm > 0.0 && norm.is_finite(), "{name}: gradient norm {norm}");
+        }
+        Ok(())
+    }
+
+    /// Runs the independent NumPy reference (`tests/fixtures/reference/backbone.py`) on a small
+    /// configuration with grouped-query attention and compares outputs. Skipped, with a note,
+    /// where python3 with numpy and safetensors is not available; the golden-fixture parity test
+    /// covers the same ground from committed files.
+    #[test]
+    fn matches_the_numpy_reference() -> Result<()> {
+        let mut cfg = PolicyConfig::tiny();
+        cfg.vision = crate::model::config::VisionConfig {
+            image_size: 16,
+            patch_size: 4,
+            hidden_size: 24,
+            num_layers: 2,
+            num_heads: 3,
+            intermediate_size: 40,
+            layer_norm_eps: 1e-6,
+        };
+        cfg.language.vocab_size = 12;
+        cfg.language.hidden_size = 32;
+        cfg.language.num_heads = 4;
+        cfg.language.num_kv_heads = 2;
+        cfg.language.head_dim = 6;
+        cfg.language.intermediate_size = 44;
+        cfg.hamlet.moment_tokens = 3;
+        let err = |e: std::io::Error| candle_core::Error::Msg(e.to_string());
+        let dir = tempfile::tempdir().map_err(err)?;
+        let cfg_path = dir.path().join("config.json");
+        let out_path = dir.path().join("out.safetensors");
+        let json = serde_json::to_string(&cfg).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        std::fs::write(&cfg_path, json).map_err(err)?;
+        let reference = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/reference");
+        let script = r#"
+import json, sys
+import numpy as np
+from safetensors.numpy import save_file
+sys.path.insert(0, sys.argv[1])
+import backbone
+cfg = json.load(open(sys.argv[2]))
+rng = np.random.default_rng(7)
+w = backbone.init_weights(cfg, rng)
+s = cfg["vision"]["image_size"]
+images = rng.uniform(0, 1, (2, 3, s, s, 3)).astype(np.float32)
+tokens = rng.integers(0, cfg["language"]["vocab_size"], (2, 5)).astype(np.int64)
+w["test.images"] = images
+w["test.tokens"] = tokens
+w["test.output"] = backbone.forward(w, cfg, images, tokens)
+save_file({k: np.ascontiguousarray(v) for k, v in w.items()}, sys.argv[3])
+"#;
+        let status = std::process::Command::new("python3")
+            .args(["-c", script, reference])
+            .arg(&cfg_path)
+            .arg(&out_path)
+            .status();
+        match status {
+            Ok(s) if s.success() => {}
+            other => {
+                eprintln!("skipping: python3 with numpy and safetensors could not run the reference ({other:?})");
+                return Ok(());
+            }
+        }
+        let tensors = candle_core::safetensors::load(&out_path, &Device::Cpu)?;
+        let get = |name: &str| {
+            tensors.get(name).cloned().ok_or_else(|| candle_core::Error::Msg(format!("reference lacks {name}")))
+        };
+        let (images, tokens, expected) = (get("test.images")?, get("test.tokens")?, get("test.output")?);
+        let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &Device::Cpu);
+        let bb = Backbone::new(&cfg, vb)?;
+        let ours = bb.forward(&images, &tokens, true)?;
+        assert_eq!(ours.dims(), expected.dims());
+        let diff = max_abs_diff(&ours, &expected)?;
+        eprintln!("backbone vs NumPy reference: max abs diff {diff}");
+        assert!(diff < 2e-4, "backbone differs from the NumPy reference by {diff}");
+        Ok(())
+    }
+
+    #[test]
     fn bad_inputs_name_the_expected_shape() -> Result<()> {
         let (bb, _, _) = tiny()?;
         let tokens = Tensor::new(&[[2u32]], &Device::Cpu)?;
         let wrong = Tensor::zeros((1, 2, 32, 32, 3), DType::F32, &Device::Cpu)?;
         let err = bb.forward(&wrong, &tokens, true).unwrap_err().to_string();
         assert!(err.contains("[B, V, 64, 64, 3]"), "{err}");
+        let bytes = Tensor::zeros((1, 2, 64, 64, 3), DType::U8, &Device::Cpu)?;
+        let err = bb.forward(&bytes, &tokens, true).unwrap_err().to_string();
+        assert!(err.contains("float pixels"), "{err}");
         let err = bb.forward(&images(2, 1, 0.0)?, &tokens, true).unwrap_err().to_string();
         assert!(err.contains("batch"), "{err}");
         Ok(())

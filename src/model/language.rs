@@ -122,14 +122,14 @@ pub struct LanguageModel {
 impl LanguageModel {
     /// `vb` is at `backbone.eagle_model.language_model.model`.
     pub fn new(cfg: &LanguageConfig, vb: VarBuilder) -> Result<Self> {
-        if cfg.num_kv_heads == 0 || cfg.num_heads % cfg.num_kv_heads != 0 {
+        if cfg.num_kv_heads == 0 || !cfg.num_heads.is_multiple_of(cfg.num_kv_heads) {
             bail!(
                 "language.num_heads {} must be a multiple of language.num_kv_heads {}",
                 cfg.num_heads,
                 cfg.num_kv_heads
             );
         }
-        if cfg.head_dim % 2 != 0 {
+        if !cfg.head_dim.is_multiple_of(2) {
             bail!("language.head_dim {} must be even (RoPE)", cfg.head_dim);
         }
         let embed_tokens = vb.pp("embed_tokens").get_with_hints(

@@ -242,7 +242,7 @@ mod tests {
         let dev = Device::Cpu;
         let x = Tensor::arange(0f32, 8.0, &dev)?.reshape((1, 1, 2, 4))?;
         let (cos, sin) = rope_tables(&[0, 1], 4, 10_000.0, &dev)?;
-        let y = apply_rope(&x, &cos, &sin)?.to_vec3::<f32>()?.remove(0);
+        let y = apply_rope(&x, &cos, &sin)?.squeeze(0)?.to_vec3::<f32>()?.remove(0);
         assert_eq!(y[0], vec![0.0, 1.0, 2.0, 3.0]);
         // position 1: pair (x0, x2) rotated by angle 1, pair (x1, x3) by 1e-2.
         let (c, s) = (1f32.cos(), 1f32.sin());
@@ -257,7 +257,7 @@ mod tests {
         let q = Tensor::ones((1, 1, 2, 2), DType::F32, &dev)?;
         let k = Tensor::new(&[[[[1f32, 0.0], [0.0, 1.0]]]], &dev)?;
         let v = Tensor::new(&[[[[1f32, 1.0], [5.0, 5.0]]]], &dev)?;
-        let out = attention(&q, &k, &v, Some(&causal_mask(2, &dev)?))?.to_vec3::<f32>()?;
+        let out = attention(&q, &k, &v, Some(&causal_mask(2, &dev)?))?.squeeze(0)?.to_vec3::<f32>()?;
         assert_eq!(out[0][0], vec![1.0, 1.0]);
         assert!((out[0][1][0] - 3.0).abs() < 1e-6);
         Ok(())

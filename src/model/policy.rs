@@ -1,1 +1,337 @@
-//! (in progress)
+//! The policy: backbone, memory module and action head composed in one of three memory modes.
+//!
+//! One `Policy` is shared (`Arc<Policy>`) by every episode and thread; each episode's history is
+//! an [`EpisodeMemory`] passed in from outside, like llama.rs's KV cache.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use candle_core::{Device, Tensor};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::model::action_head::ActionHead;
+use crate::model::backbone::Backbone;
+use crate::model::checkpoint::{Checkpoint, CheckpointError};
+use crate::model::config::{MemoryMode, PolicyConfig};
+use crate::model::memory::MemoryModule;
+use crate::model::preprocess::{rgb8_to_input, Stats};
+use crate::model::tokenizer::{InstructionTokenizer, TokenizerError};
+use crate::session::EpisodeMemory;
+
+/// One camera image as it arrived, decoded to RGB8 (HWC, row-major).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rgb8Image {
+    pub height: u32,
+    pub width: u32,
+    pub data: Vec<u8>,
+}
+
+/// One episode's inputs for one step.
+#[derive(Debug, Clone)]
+pub struct StepInput {
+    /// One image per camera, in the order of `config.embodiment.cameras`.
+    pub images: Vec<Rgb8Image>,
+    /// Raw (un-normalized) proprioceptive state, `state_dim` values.
+    pub state: Vec<f32>,
+    /// The episode's tokenized instruction.
+    pub tokens: Vec<u32>,
+    /// Seed of the flow-matching noise; the server derives it from (episode id, step).
+    pub noise_seed: u64,
+}
+
+/// Time spent per stage of a step. In a batch, each episode is charged the batch's stage time.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    pub backbone: Duration,
+    pub memory: Duration,
+    pub action_head: Duration,
+}
+
+/// One episode's answer.
+#[derive(Debug, Clone)]
+pub struct StepOutput {
+    /// De-normalized actions, `[action_horizon, action_dim]` row-major.
+    pub actions: Vec<f32>,
+    pub timing: StageTimes,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    #[error("{0}")]
+    Model(#[from] candle_core::Error),
+    #[error(transparent)]
+    Tokenizer(#[from] TokenizerError),
+    #[error("invalid input for episode {index} of the batch: {message}")]
+    Input { index: usize, message: String },
+    #[error("batch has {inputs} inputs but {memories} episode memories")]
+    BatchMismatch { inputs: usize, memories: usize },
+}
+
+/// Stable 64-bit seed for the flow-matching noise of (episode, step): FNV-1a over the id and
+/// the step's little-endian bytes. Stable across Rust versions and platforms, unlike std's hasher.
+pub fn noise_seed(episode_id: &str, step: u64) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in episode_id.as_bytes().iter().chain(step.to_le_bytes().iter()) {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// The served policy: backbone, optional memory module, action head, tokenizer, statistics.
+pub struct Policy {
+    config: PolicyConfig,
+    tokenizer: InstructionTokenizer,
+    stats: Stats,
+    backbone: Backbone,
+    /// Present in `hamlet` mode only.
+    memory: Option<MemoryModule>,
+    action_head: ActionHead,
+    parameter_bytes: usize,
+}
+
+impl Policy {
+    /// Builds the policy from a checkpoint; `memory_mode` overrides the checkpoint's mode (for
+    /// example, serve a `hamlet` checkpoint as `single_frame` for comparison).
+    pub fn from_checkpoint(ckpt: &Checkpoint, memory_mode: Option<MemoryMode>) -> Result<Self, CheckpointError> {
+        let mut config = ckpt.config.clone();
+        if let Some(mode) = memory_mode {
+            config.memory_mode = mode;
+        }
+        let vb = ckpt.var_builder();
+        let d = config.feature_dim();
+        let backbone = Backbone::new(&config, vb.clone())?;
+        let memory = match config.memory_mode {
+            MemoryMode::Hamlet => Some(MemoryModule::new(&config.hamlet.memory, d, vb.pp("memory_transformer"))?),
+            _ => None,
+        };
+        let action_head = ActionHead::new(&config.action_head, d, vb.pp("action_head"))?;
+        let parameter_bytes = ckpt
+            .tensors
+            .iter()
+            .filter(|(name, _)| memory.is_some() || !name.starts_with("memory_transformer."))
+            .map(|(_, t)| t.elem_count() * t.dtype().size_in_bytes())
+            .sum();
+        Ok(Policy {
+            config,
+            tokenizer: ckpt.tokenizer.clone(),
+            stats: ckpt.stats.clone(),
+            backbone,
+            memory,
+            action_head,
+            parameter_bytes,
+        })
+    }
+
+    /// Loads a checkpoint directory.
+    pub fn load(dir: &Path, memory_mode: Option<MemoryMode>) -> Result<Self, CheckpointError> {
+        Self::from_checkpoint(&Checkpoint::load(dir)?, memory_mode)
+    }
+
+    /// The built-in default model, embedded in the binary.
+    pub fn builtin(memory_mode: Option<MemoryMode>) -> Result<Self, CheckpointError> {
+        Self::from_checkpoint(&Checkpoint::builtin()?, memory_mode)
+    }
+
+    pub fn config(&self) -> &PolicyConfig {
+        &self.config
+    }
+
+    pub fn memory_mode(&self) -> MemoryMode {
+        self.config.memory_mode
+    }
+
+    /// Steps of history the policy reads: T in `hamlet` and `multi_frame`, 1 in `single_frame`.
+    pub fn history_length(&self) -> usize {
+        match self.config.memory_mode {
+            MemoryMode::SingleFrame => 1,
+            _ => self.config.hamlet.history_length,
+        }
+    }
+
+    /// A fresh, empty history for a new episode.
+    pub fn new_memory(&self) -> EpisodeMemory {
+        EpisodeMemory::new(self.history_length())
+    }
+
+    pub fn tokenize(&self, instruction: &str) -> Result<Vec<u32>, TokenizerError> {
+        self.tokenizer.encode(instruction)
+    }
+
+    pub fn tokenizer(&self) -> &InstructionTokenizer {
+        &self.tokenizer
+    }
+
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+
+    /// Bytes of the parameters in use (what "peak memory, parameters excluded" leaves out).
+    pub fn parameter_bytes(&self) -> usize {
+        self.parameter_bytes
+    }
+
+    pub fn backbone(&self) -> &Backbone {
+        &self.backbone
+    }
+
+    pub fn memory_module(&self) -> Option<&MemoryModule> {
+        self.memory.as_ref()
+    }
+
+    pub fn action_head(&self) -> &ActionHead {
+        &self.action_head
+    }
+
+    /// Steps a batch of episodes: `inputs[i]` belongs to the episode whose history is
+    /// `memories[i]`. Histories advance only if the whole call succeeds, so a failed step never
+    /// leaves an episode half-updated.
+    ///
+    /// Episodes whose instructions tokenize to the same length run as one batched forward pass;
+    /// others run in groups of equal length (the sequence layout has no padding).
+    pub fn step(&self, inputs: &[StepInput], memories: &mut [EpisodeMemory]) -> Result<Vec<StepOutput>, PolicyError> {
+        if inputs.len() != memories.len() {
+            return Err(PolicyError::BatchMismatch { inputs: inputs.len(), memories: memories.len() });
+        }
+        let prepared: Vec<Prepared> =
+            inputs.iter().enumerate().map(|(i, input)| self.prepare(i, input)).collect::<Result<_, _>>()?;
+
+        let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (i, input) in inputs.iter().enumerate() {
+            groups.entry(input.tokens.len()).or_default().push(i);
+        }
+        let mut outputs: Vec<Option<StepOutput>> = vec![None; inputs.len()];
+        let mut pushes: Vec<Option<Tensor>> = vec![None; inputs.len()];
+        for indices in groups.values() {
+            let group: Vec<&Prepared> = indices.iter().map(|&i| &prepared[i]).collect();
+            let mems: Vec<&EpisodeMemory> = indices.iter().map(|&i| &memories[i]).collect();
+            let (outs, entries) = self.step_group(&group, &mems)?;
+            for ((&i, out), entry) in indices.iter().zip(outs).zip(entries) {
+                outputs[i] = Some(out);
+                pushes[i] = entry;
+            }
+        }
+        for (memory, entry) in memories.iter_mut().zip(pushes) {
+            if let Some(entry) = entry {
+                memory.push(entry);
+            }
+        }
+        Ok(outputs.into_iter().flatten().collect())
+    }
+
+    /// Validates and converts one episode's raw inputs to model tensors.
+    fn prepare(&self, index: usize, input: &StepInput) -> Result<Prepared, PolicyError> {
+        let cfg = &self.config;
+        let cameras = &cfg.embodiment.cameras;
+        let bad = |message: String| PolicyError::Input { index, message };
+        if input.images.len() != cameras.len() {
+            return Err(bad(format!("expected {} images (cameras {:?}), got {}", cameras.len(),
+                cameras.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(), input.images.len())));
+        }
+        if input.state.len() != cfg.embodiment.state_dim {
+            return Err(bad(format!("state has {} values; expected state_dim {}", input.state.len(), cfg.embodiment.state_dim)));
+        }
+        if input.tokens.is_empty() {
+            return Err(bad("instruction has no tokens".into()));
+        }
+        let size = cfg.vision.image_size;
+        let mut pixels = Vec::with_capacity(cameras.len() * size * size * 3);
+        for (camera, image) in cameras.iter().zip(&input.images) {
+            let values = rgb8_to_input(&image.data, image.height, image.width, size)
+                .map_err(|e| bad(format!("camera {:?}: {e}", camera.name)))?;
+            pixels.extend_from_slice(&values);
+        }
+        let images = Tensor::from_vec(pixels, (cameras.len(), size, size, 3), &Device::Cpu)?;
+        let state = Tensor::from_vec(self.stats.normalize_state(&input.state), cfg.embodiment.state_dim, &Device::Cpu)?;
+        let tokens = Tensor::new(input.tokens.as_slice(), &Device::Cpu)?;
+        let noise = seeded_noise(input.noise_seed, cfg.action_head.action_horizon, cfg.action_head.max_action_dim)?;
+        Ok(Prepared { images, state, tokens, noise })
+    }
+
+    /// One batched forward over episodes with equal token counts. Returns the outputs and, per
+    /// episode, the entry to push into its history once the whole step has succeeded.
+    fn step_group(&self, group: &[&Prepared], memories: &[&EpisodeMemory]) -> Result<(Vec<StepOutput>, Vec<Option<Tensor>>), PolicyError> {
+        let cfg = &self.config;
+        let n_m = cfg.hamlet.moment_tokens;
+        let stack = |f: fn(&Prepared) -> &Tensor| -> candle_core::Result<Tensor> {
+            Tensor::stack(&group.iter().map(|p| f(p)).collect::<Vec<_>>(), 0)
+        };
+        let tokens = stack(|p| &p.tokens)?;
+        let started = Instant::now();
+        let (conditioning, entries, backbone_time, memory_time) = match cfg.memory_mode {
+            MemoryMode::SingleFrame => {
+                let feats = self.backbone.forward(&stack(|p| &p.images)?, &tokens, true)?;
+                (feats, vec![None; group.len()], started.elapsed(), Duration::ZERO)
+            }
+            MemoryMode::MultiFrame => {
+                // The window of T frames (current last), each frame's camera views in order.
+                let windows: Vec<Tensor> = group
+                    .iter()
+                    .zip(memories)
+                    .map(|(p, m)| Tensor::cat(&m.window_with(&p.images), 0))
+                    .collect::<candle_core::Result<_>>()?;
+                let feats = self.backbone.forward(&Tensor::stack(&windows, 0)?, &tokens, false)?;
+                let entries = group.iter().map(|p| Some(p.images.clone())).collect();
+                (feats, entries, started.elapsed(), Duration::ZERO)
+            }
+            MemoryMode::Hamlet => {
+                let memory = self.memory.as_ref().ok_or_else(|| {
+                    candle_core::Error::Msg("hamlet mode without a memory module".into())
+                })?;
+                let feats = self.backbone.forward(&stack(|p| &p.images)?, &tokens, true)?;
+                let backbone_time = started.elapsed();
+                let mem_started = Instant::now();
+                let len = feats.dim(1)?;
+                let prefix = feats.narrow(1, 0, len - n_m)?;
+                let moments = feats.narrow(1, len - n_m, n_m)?;
+                let mut windows = Vec::with_capacity(group.len());
+                let mut entries = Vec::with_capacity(group.len());
+                for (b, memory_b) in memories.iter().enumerate() {
+                    let m_t = moments.get(b)?;
+                    windows.push(Tensor::cat(&memory_b.window_with(&m_t), 0)?);
+                    entries.push(Some(m_t));
+                }
+                let mixed = memory.forward(&Tensor::stack(&windows, 0)?, n_m)?;
+                let rows = mixed.dim(1)?;
+                let current = mixed.narrow(1, rows - n_m, n_m)?;
+                let conditioning = Tensor::cat(&[&prefix, &current], 1)?;
+                (conditioning, entries, backbone_time, mem_started.elapsed())
+            }
+        };
+        let head_started = Instant::now();
+        let actions = self.action_head.sample(&conditioning, &stack(|p| &p.state)?, &stack(|p| &p.noise)?)?;
+        let action_dim = cfg.embodiment.action_dim;
+        let actions = actions.narrow(2, 0, action_dim)?;
+        let head_time = head_started.elapsed();
+        let timing = StageTimes { backbone: backbone_time, memory: memory_time, action_head: head_time };
+        let mut outputs = Vec::with_capacity(group.len());
+        for b in 0..group.len() {
+            let rows: Vec<Vec<f32>> = actions.get(b)?.to_vec2()?;
+            let mut flat = Vec::with_capacity(rows.len() * action_dim);
+            for row in rows {
+                flat.extend(self.stats.denormalize_action(&row));
+            }
+            outputs.push(StepOutput { actions: flat, timing });
+        }
+        Ok((outputs, entries))
+    }
+}
+
+/// One episode's inputs as tensors.
+struct Prepared {
+    images: Tensor,
+    state: Tensor,
+    tokens: Tensor,
+    noise: Tensor,
+}
+
+/// Standard-normal noise [k, A] from a seed: the same (episode, step) always gets the same
+/// noise, whatever else is in the batch.
+fn seeded_noise(seed: u64, horizon: usize, width: usize) -> candle_core::Result<Tensor> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let values: Vec<f32> = (0..horizon * width).map(|_| StandardNormal.sample(&mut rng)).collect();
+    Tensor::from_vec(values, (horizon, width), &Device::Cpu)
+}

@@ -158,14 +158,14 @@ pub struct VisionModel {
 impl VisionModel {
     /// `vb` is at `backbone.eagle_model.vision_model.vision_model`.
     pub fn new(cfg: &VisionConfig, vb: VarBuilder) -> Result<Self> {
-        if cfg.patch_size == 0 || cfg.image_size % cfg.patch_size != 0 {
+        if cfg.patch_size == 0 || !cfg.image_size.is_multiple_of(cfg.patch_size) {
             bail!(
                 "vision.image_size {} must be a positive multiple of vision.patch_size {}",
                 cfg.image_size,
                 cfg.patch_size
             );
         }
-        if cfg.num_heads == 0 || cfg.hidden_size % cfg.num_heads != 0 {
+        if cfg.num_heads == 0 || !cfg.hidden_size.is_multiple_of(cfg.num_heads) {
             bail!("vision.hidden_size {} must be divisible by vision.num_heads {}", cfg.hidden_size, cfg.num_heads);
         }
         let embeddings = Embeddings::new(cfg, vb.pp("embeddings"))?;

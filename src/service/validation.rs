@@ -50,7 +50,7 @@ pub enum ValidationError {
     StateShape { got: Vec<i64>, expected: usize },
     #[error("observation.state.data has {got} bytes; expected {expected} ({dim} x {dtype})")]
     StateLength { got: usize, expected: usize, dim: usize, dtype: &'static str },
-    #[error("observation.state[{index}] is {value}; expected a finite number")]
+    #[error("observation.state[{index}] is {value:?}; expected a finite number (within float32 range)")]
     NonFinite { index: usize, value: f64 },
 }
 

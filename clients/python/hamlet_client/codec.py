@@ -59,7 +59,7 @@ def encode_tensor(array: np.ndarray, dtype: int | None = None) -> pb.Tensor:
         data = np.ascontiguousarray(arr, dtype=_NP_BY_DTYPE[dtype]).tobytes()
     else:
         raise ValueError(f"unknown tensor dtype {dtype}")
-    return pb.Tensor(dtype=dtype, shape=list(arr.shape), data=data)
+    return pb.Tensor(dtype=dtype, shape=list(arr.shape), data=data)  # type: ignore[arg-type]
 
 
 def decode_tensor(tensor: pb.Tensor) -> np.ndarray:

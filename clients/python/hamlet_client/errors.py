@@ -58,12 +58,19 @@ class StepConflict(HamletError):
             or ``None`` if the message does not contain one.
     """
 
-    _EXPECTED = re.compile(r"expect\w*\W+(?:next\W+)?(?:step\W*)?(\d+)", re.IGNORECASE)
+    _EXPECTED = (
+        re.compile(r"expect\w*\W+(?:next\W+)?(?:step\W*)?(\d+)", re.IGNORECASE),  # "expected step 3"
+        re.compile(r"next\W+step\W+(?:is\W+)?(\d+)", re.IGNORECASE),  # "next step is 3"
+    )
 
     def __init__(self, details: str, code: grpc.StatusCode | None = None) -> None:
         super().__init__(details, code)
-        m = self._EXPECTED.search(details)
-        self.expected_step: int | None = int(m.group(1)) if m else None
+        self.expected_step: int | None = None
+        for pattern in self._EXPECTED:
+            m = pattern.search(details)
+            if m:
+                self.expected_step = int(m.group(1))
+                break
 
 
 class ServerBusy(HamletError):

@@ -255,7 +255,8 @@ class FakePolicyService(pb_grpc.PolicyServiceServicer):
         with self.lock:
             ep = self.episodes.pop(request.episode_id, None)
             if ep is None:
-                context.abort(grpc.StatusCode.NOT_FOUND, f"episode {request.episode_id!r} is unknown")
+                why = "ended" if request.episode_id in self.ended else "unknown"
+                context.abort(grpc.StatusCode.NOT_FOUND, f"episode {request.episode_id!r} is {why}")
             self.ended.add(request.episode_id)
         if fault is not None and fault.phase == "after" and fault.code is not None:
             context.abort(fault.code, fault.details)

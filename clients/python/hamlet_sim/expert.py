@@ -1,0 +1,184 @@
+"""Scripted experts: privileged, randomized, always successful demonstrators.
+
+An expert reads the env's true state (layout, which cup is nearest, what is held) — it is
+privileged — and plans the whole episode at its first call as a list of primitive operations:
+
+* ``move`` to a pose in a straight line, at a randomized fraction (0.55–1.0) of the max speed;
+  the last step is cut to land exactly on the target (poses are on the controller grid, so the
+  expert reaches them bit for bit);
+* ``close`` until the intended object is grasped, ``open`` until the fingers are fully open;
+* ``wait`` a random 0–2 steps after a grasp or a release.
+
+Every pick and place goes through the *hover pose* above the object or the pad (``HOVER_Z``),
+descending and retreating vertically; transits between hover poses go through a random lateral
+waypoint (the approach offset) with a random height bump. Hover poses are therefore fixed points
+that the expert visits in several phases of an episode — exactly where the tasks need history.
+
+Plans (the ``transfer`` of an object = hover above it, descend, close, retreat, transit, descend,
+open, retreat):
+
+* Pick-and-Place N times: ready → transfer the cube to the other pad, N times → ready.
+* Cover-and-Stack: transfer the nearest cup onto the cube, then the other cup onto that cup.
+* Swap Cubes: blue → auxiliary pad, green → blue's pad, blue → green's pad.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .world import CUP_NEST, GRASP_Z, MAX_XY_SPEED, MAX_Z_SPEED, READY_POSE, snap
+
+#: height of the hover poses above pads and objects, and of transits
+HOVER_Z = 0.32
+SPEED_RANGE = (0.55, 1.0)
+WAYPOINT_OFFSET = 0.06  # max lateral offset of the transit waypoint (table units)
+WAYPOINT_BUMP = 0.08  # max extra height of the transit waypoint
+MAX_WAIT = 2
+
+
+class ScriptedExpert:
+    """``expert(obs) -> action`` for one env; re-plans whenever the env is reset.
+
+    Args:
+        env: a hamlet_sim env (wrapped or not).
+        seed: seeds the expert's own randomization (speeds, waypoints, waits).
+    """
+
+    def __init__(self, env: gym.Env, seed: int | None = None) -> None:
+        # the unwrapped TabletopEnv (typed loosely: the expert only reads its public state)
+        self.env: Any = env.unwrapped
+        # a stream of its own: the env's np_random is seeded from the same integer
+        self.rng = np.random.default_rng(None if seed is None else [int(seed), 0x5EED])
+        self._episode: int | None = None
+        self._ops: list[list[Any]] = []
+        self._k = 0
+        self._at: tuple[float, float] | None = None  # planned hover xy (None: at the ready pose)
+
+    # ---------------------------------------------------------------- public
+    def __call__(self, obs: Any = None) -> np.ndarray:
+        """The next action, float32 ``(4,)``. ``obs`` is accepted for the policy signature; the
+        expert reads the env's state instead."""
+        if self._episode != self.env.episode_id:
+            self._plan()
+        w = self.env.world
+        while self._k < len(self._ops):
+            op = self._ops[self._k]
+            kind = op[0]
+            if kind == "move":
+                a = self._move(op[1], op[2], op[3])
+                if a is not None:
+                    return a
+            elif kind == "close":
+                if w.held != op[1]:
+                    return np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)
+            elif kind == "open":
+                if w.held is not None or w.opening < 1.0:
+                    return np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32)
+            elif kind == "wait":
+                if op[1] > 0:
+                    op[1] -= 1
+                    return np.array([0.0, 0.0, 0.0, self._grip_cmd()], dtype=np.float32)
+            self._k += 1
+        return np.array([0.0, 0.0, 0.0, self._grip_cmd()], dtype=np.float32)
+
+    @property
+    def done(self) -> bool:
+        """Whether the plan is exhausted."""
+        return self._episode == self.env.episode_id and self._k >= len(self._ops)
+
+    @property
+    def phase(self) -> int:
+        """Index of the operation being executed (for tests and debugging)."""
+        return self._k
+
+    # ---------------------------------------------------------------- primitives
+    def _grip_cmd(self) -> float:
+        return 1.0 if self.env.world.held is not None else -1.0
+
+    def _move(self, target: np.ndarray, sxy: float, sz: float) -> np.ndarray | None:
+        d = target - self.env.world.grip
+        if np.all(np.abs(d) < 1e-9):
+            return None
+        f = 1.0
+        nxy = math.hypot(d[0], d[1])
+        if nxy > sxy * MAX_XY_SPEED:
+            f = min(f, sxy * MAX_XY_SPEED / nxy)
+        if abs(d[2]) > sz * MAX_Z_SPEED:
+            f = min(f, sz * MAX_Z_SPEED / abs(d[2]))
+        s = d * f
+        return np.array(
+            [s[0] / MAX_XY_SPEED, s[1] / MAX_XY_SPEED, s[2] / MAX_Z_SPEED, self._grip_cmd()], dtype=np.float32
+        )
+
+    def _speed(self) -> tuple[float, float]:
+        return float(self.rng.uniform(*SPEED_RANGE)), float(self.rng.uniform(*SPEED_RANGE))
+
+    def _go(self, x: float, y: float, z: float) -> None:
+        self._ops.append(["move", snap([x, y, z]), *self._speed()])
+
+    def _transit(self, a: tuple[float, float], b: tuple[float, float]) -> None:
+        """Hover over ``a`` → random waypoint → hover over ``b``."""
+        va, vb = np.asarray(a), np.asarray(b)
+        d = vb - va
+        n = float(np.hypot(*d))
+        if n > 0.1:
+            perp = np.array([-d[1], d[0]]) / n
+            m = (va + vb) / 2 + perp * self.rng.uniform(-WAYPOINT_OFFSET, WAYPOINT_OFFSET)
+            self._go(m[0], m[1], HOVER_Z + self.rng.uniform(0.0, WAYPOINT_BUMP))
+        self._go(b[0], b[1], HOVER_Z)
+
+    def _transfer(self, obj: int, kind: str, src: tuple[float, float], dst: tuple[float, float], dst_base: float) -> None:
+        if self._at is None:
+            self._go(src[0], src[1], HOVER_Z)  # straight from the ready pose
+        elif tuple(self._at) != tuple(src):
+            self._transit(self._at, src)
+        self._go(src[0], src[1], GRASP_Z[kind])
+        self._ops.append(["close", obj])
+        self._ops.append(["wait", int(self.rng.integers(0, MAX_WAIT + 1))])
+        self._go(src[0], src[1], HOVER_Z)
+        self._transit(src, dst)
+        self._go(dst[0], dst[1], dst_base + GRASP_Z[kind])
+        self._ops.append(["open"])
+        self._ops.append(["wait", int(self.rng.integers(0, MAX_WAIT + 1))])
+        self._go(dst[0], dst[1], HOVER_Z)
+        self._at = dst
+
+    # ---------------------------------------------------------------- plans
+    def _plan(self) -> None:
+        env = self.env
+        self._episode = env.episode_id
+        self._ops = []
+        self._k = 0
+        self._at = None
+        lay = env.layout
+        name = env.task_name
+        if name in ("PickPlaceTwice", "PickPlaceThrice"):
+            sides = [lay["start"], "right" if lay["start"] == "left" else "left"]
+            for k in range(env.n_transfers):
+                self._transfer(0, "cube", lay[sides[k % 2]], lay[sides[(k + 1) % 2]], 0.0)
+            self._go(*READY_POSE)
+        elif name == "CoverAndStack":
+            near, other = env.progress["nearest"], env.progress["other"]
+            cube = lay["cube"]
+            self._transfer(near, "cup", lay["cups"][near - 1], cube, 0.0)
+            self._transfer(other, "cup", lay["cups"][other - 1], cube, CUP_NEST)
+        elif name == "SwapCubes":
+            blue, green = lay["blue"], ("right" if lay["blue"] == "left" else "left")
+            self._transfer(0, "cube", lay[blue], lay["aux"], 0.0)
+            self._transfer(1, "cube", lay[green], lay[blue], 0.0)
+            self._transfer(0, "cube", lay["aux"], lay[green], 0.0)
+        else:
+            raise ValueError(f"no expert for task {name!r}")
+
+
+def make_expert(env: gym.Env, seed: int | None = None) -> ScriptedExpert:
+    """A scripted expert for ``env``: a callable ``expert(obs) -> action`` (float32 ``(4,)``).
+
+    The expert follows the env across resets (it re-plans at the first call of each episode);
+    ``seed`` makes its randomization (speeds, approach waypoints, waits) reproducible.
+    """
+    return ScriptedExpert(env, seed=seed)

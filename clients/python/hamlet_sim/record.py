@@ -1,0 +1,277 @@
+"""Record scripted-expert demonstrations as a LeRobot v2.1 dataset.
+
+    python -m hamlet_sim.record --task PickPlaceTwice --episodes 50 --seed 0 --out data/pnp2
+
+Layout written (one parquet file per episode, images embedded as PNG):
+
+* ``meta/info.json`` — ``codebase_version`` "v2.1", fps, features (dtype / shape / names),
+  totals, ``chunks_size``, ``data_path`` template, ``splits``;
+* ``meta/episodes.jsonl`` — ``{"episode_index", "tasks", "length"}`` per episode;
+* ``meta/tasks.jsonl`` — ``{"task_index", "task"}`` (one task: the instruction);
+* ``meta/episodes_stats.jsonl`` — per episode and feature ``min/max/mean/std/count``; images
+  per channel in 0..1, shaped ``[3, 1, 1]`` as LeRobot computes them;
+* ``meta/stats.json`` — the same statistics over the whole dataset (read by GR00T's loader and
+  by LeRobot v2.0 readers; v2.1 readers aggregate ``episodes_stats.jsonl`` themselves);
+* ``data/chunk-000/episode_000000.parquet`` — columns ``observation.images.table``,
+  ``observation.images.wrist`` (struct ``{bytes: PNG, path}``), ``observation.state`` and
+  ``action`` (list<float32>), ``timestamp`` (float32), ``frame_index``, ``episode_index``,
+  ``index``, ``task_index`` (int64).
+
+Episode ``i`` is reset with seed ``seed + i`` and its expert seeded with ``seed + i``. A frame is
+the observation *before* an action and that action; the terminal observation is not stored.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import shutil
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from PIL import Image
+from tqdm import tqdm
+
+from . import ACTION_NAMES, FPS, INSTRUCTIONS, STATE_NAMES, TASKS, make, make_expert, task_name
+from .world import IMAGE_SIZE
+
+CAMERAS = ("table", "wrist")
+CODEBASE_VERSION = "v2.1"
+CHUNKS_SIZE = 1000
+DATA_PATH = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
+
+_IMAGE_FEATURE = {"dtype": "image", "shape": [IMAGE_SIZE, IMAGE_SIZE, 3], "names": ["height", "width", "channel"]}
+_SCALAR = {"shape": [1], "names": None}
+
+
+def features() -> dict[str, dict[str, Any]]:
+    """The ``features`` block of ``meta/info.json``."""
+    feats: dict[str, dict[str, Any]] = {f"observation.images.{c}": dict(_IMAGE_FEATURE) for c in CAMERAS}
+    feats["observation.state"] = {"dtype": "float32", "shape": [len(STATE_NAMES)], "names": list(STATE_NAMES)}
+    feats["action"] = {"dtype": "float32", "shape": [len(ACTION_NAMES)], "names": list(ACTION_NAMES)}
+    feats["timestamp"] = {"dtype": "float32", **_SCALAR}
+    for k in ("frame_index", "episode_index", "index", "task_index"):
+        feats[k] = {"dtype": "int64", **_SCALAR}
+    return feats
+
+
+def _schema() -> pa.Schema:
+    image = pa.struct([("bytes", pa.binary()), ("path", pa.string())])
+    fields = [pa.field(f"observation.images.{c}", image) for c in CAMERAS]
+    fields += [
+        pa.field("observation.state", pa.list_(pa.float32())),
+        pa.field("action", pa.list_(pa.float32())),
+        pa.field("timestamp", pa.float32()),
+        pa.field("frame_index", pa.int64()),
+        pa.field("episode_index", pa.int64()),
+        pa.field("index", pa.int64()),
+        pa.field("task_index", pa.int64()),
+    ]
+    # what Hugging Face `datasets` (and so LeRobot) reads back as the column types
+    hf: dict[str, Any] = {f"observation.images.{c}": {"_type": "Image"} for c in CAMERAS}
+    for k, n in (("observation.state", len(STATE_NAMES)), ("action", len(ACTION_NAMES))):
+        hf[k] = {"feature": {"dtype": "float32", "_type": "Value"}, "length": n, "_type": "Sequence"}
+    hf["timestamp"] = {"dtype": "float32", "_type": "Value"}
+    for k in ("frame_index", "episode_index", "index", "task_index"):
+        hf[k] = {"dtype": "int64", "_type": "Value"}
+    return pa.schema(fields, metadata={"huggingface": json.dumps({"info": {"features": hf}})})
+
+
+def _png(img: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _stats(x: np.ndarray, image: bool = False) -> dict[str, list[Any]]:
+    """LeRobot-style stats: per dimension over frames; images per channel, in 0..1, as [C, 1, 1]."""
+    if image:
+        v = x.astype(np.float64) / 255.0  # (N, H, W, C)
+        axes: tuple[int, ...] = (0, 1, 2)
+
+        def shape(a: np.ndarray) -> list[Any]:
+            return a.reshape(-1, 1, 1).tolist()
+
+    else:
+        v = x.astype(np.float64).reshape(len(x), -1)
+        axes = (0,)
+
+        def shape(a: np.ndarray) -> list[Any]:
+            return a.reshape(-1).tolist()
+
+    return {
+        "min": shape(v.min(axis=axes)),
+        "max": shape(v.max(axis=axes)),
+        "mean": shape(v.mean(axis=axes)),
+        "std": shape(v.std(axis=axes)),
+        "count": [int(len(x))],
+    }
+
+
+def _merge_stats(parts: list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
+    """Dataset-level stats from per-episode stats (count-weighted mean and pooled variance)."""
+    n = np.array([p["count"][0] for p in parts], dtype=np.float64)
+    means = np.stack([np.asarray(p["mean"], dtype=np.float64) for p in parts])
+    stds = np.stack([np.asarray(p["std"], dtype=np.float64) for p in parts])
+    w = (n / n.sum()).reshape((-1,) + (1,) * (means.ndim - 1))
+    mean = (w * means).sum(axis=0)
+    var = (w * (stds**2 + (means - mean) ** 2)).sum(axis=0)
+    return {
+        "min": np.min(np.stack([np.asarray(p["min"]) for p in parts]), axis=0).tolist(),
+        "max": np.max(np.stack([np.asarray(p["max"]) for p in parts]), axis=0).tolist(),
+        "mean": mean.tolist(),
+        "std": np.sqrt(var).tolist(),
+        "count": [int(n.sum())],
+    }
+
+
+def rollout_expert(env: Any, seed: int) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any]]:
+    """One expert episode: observations before each action, the actions, and the last info."""
+    obs, info = env.reset(seed=seed)
+    expert = make_expert(env, seed=seed)
+    observations, actions = [], []
+    done = False
+    while not done:
+        a = expert(obs)
+        observations.append(obs)
+        actions.append(a)
+        obs, _, terminated, truncated, info = env.step(a)
+        done = terminated or truncated
+    return observations, actions, info
+
+
+def record(
+    task: str,
+    episodes: int,
+    seed: int,
+    out: str | Path,
+    *,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
+
+    An episode the expert fails (none did on the seeds tested) is skipped and the next seed
+    tried, so the dataset holds only successful demonstrations.
+    """
+    name = task_name(task)
+    root = Path(out)
+    if root.exists() and any(root.iterdir()):
+        if not overwrite:
+            raise FileExistsError(f"{root} is not empty (pass --overwrite to replace it)")
+        shutil.rmtree(root)
+    (root / "meta").mkdir(parents=True, exist_ok=True)
+    env = make(name)
+    instruction = INSTRUCTIONS[name]
+    fps = int(env.metadata.get("render_fps", FPS))
+    schema = _schema()
+    feats = features()
+    episode_rows, stats_rows, all_stats = [], [], []
+    total = 0
+    attempt = seed
+    bar = tqdm(total=episodes, desc=f"record {name}", unit="ep", disable=not progress)
+    ep = 0
+    while ep < episodes:
+        observations, actions, info = rollout_expert(env, attempt)
+        attempt += 1
+        if not info["success"]:
+            tqdm.write(f"warning: expert failed on seed {attempt - 1}; skipped")
+            continue
+        n = len(actions)
+        frame_index = np.arange(n, dtype=np.int64)
+        cols: dict[str, Any] = {}
+        imgs: dict[str, np.ndarray] = {}
+        for c in CAMERAS:
+            imgs[c] = np.stack([o[c] for o in observations])
+            cols[f"observation.images.{c}"] = [
+                {"bytes": _png(imgs[c][k]), "path": f"frame_{k:06d}.png"} for k in range(n)
+            ]
+        state = np.stack([o["state"] for o in observations]).astype(np.float32)
+        action = np.stack(actions).astype(np.float32)
+        timestamp = (frame_index / fps).astype(np.float32)
+        cols["observation.state"] = list(state)
+        cols["action"] = list(action)
+        cols["timestamp"] = timestamp
+        cols["frame_index"] = frame_index
+        cols["episode_index"] = np.full(n, ep, dtype=np.int64)
+        cols["index"] = total + frame_index
+        cols["task_index"] = np.zeros(n, dtype=np.int64)
+        table = pa.Table.from_pydict(cols, schema=schema)
+        path = root / DATA_PATH.format(episode_chunk=ep // CHUNKS_SIZE, episode_index=ep)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(table, path)
+
+        stats = {f"observation.images.{c}": _stats(imgs[c], image=True) for c in CAMERAS}
+        stats["observation.state"] = _stats(state)
+        stats["action"] = _stats(action)
+        for k in ("timestamp", "frame_index", "episode_index", "index", "task_index"):
+            stats[k] = _stats(np.asarray(cols[k]))
+        stats_rows.append({"episode_index": ep, "stats": stats})
+        all_stats.append(stats)
+        episode_rows.append({"episode_index": ep, "tasks": [instruction], "length": n})
+        total += n
+        ep += 1
+        bar.update(1)
+        bar.set_postfix(frames=total)
+    bar.close()
+    env.close()
+
+    info_json = {
+        "codebase_version": CODEBASE_VERSION,
+        "robot_type": "hamlet_sim",
+        "total_episodes": episodes,
+        "total_frames": total,
+        "total_tasks": 1,
+        "total_videos": 0,
+        "total_chunks": max(1, math.ceil(episodes / CHUNKS_SIZE)),
+        "chunks_size": CHUNKS_SIZE,
+        "fps": fps,
+        "splits": {"train": f"0:{episodes}"},
+        "data_path": DATA_PATH,
+        "video_path": None,
+        "features": feats,
+    }
+    meta = root / "meta"
+    (meta / "info.json").write_text(json.dumps(info_json, indent=4) + "\n")
+    _write_jsonl(meta / "episodes.jsonl", episode_rows)
+    _write_jsonl(meta / "tasks.jsonl", [{"task_index": 0, "task": instruction}])
+    _write_jsonl(meta / "episodes_stats.jsonl", stats_rows)
+    if all_stats:
+        merged = {k: _merge_stats([s[k] for s in all_stats]) for k in all_stats[0]}
+        (meta / "stats.json").write_text(json.dumps(merged, indent=4) + "\n")
+    return info_json
+
+
+def _write_jsonl(path: Path, rows: list[dict[str, Any]]) -> None:
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """CLI entry point."""
+    p = argparse.ArgumentParser(prog="python -m hamlet_sim.record", description=__doc__.split("\n\n")[0])
+    p.add_argument("--task", required=True, help=f"task name or env id: {', '.join(TASKS)}")
+    p.add_argument("--episodes", type=int, default=50, help="number of demonstrations (default 50, as in the paper)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i uses seed + i)")
+    p.add_argument("--out", required=True, help="output dataset directory")
+    p.add_argument("--overwrite", action="store_true", help="replace a non-empty output directory")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    if args.episodes < 1:
+        p.error("--episodes must be at least 1")
+    try:
+        info = record(args.task, args.episodes, args.seed, args.out, overwrite=args.overwrite, progress=not args.quiet)
+    except (ValueError, FileExistsError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {info['total_episodes']} episodes, {info['total_frames']} frames to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""hamlet_sim.record writes the LeRobot v2.1 layout; read it back with pyarrow."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from PIL import Image
+
+from hamlet_sim import INSTRUCTIONS, make, make_expert
+from hamlet_sim.record import main
+
+TASK = "CoverAndStack"  # the shortest expert episodes
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("ds") / "cover"
+    assert main(["--task", TASK, "--episodes", "2", "--seed", "7", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def _jsonl(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def test_info_json(dataset: Path) -> None:
+    info = json.loads((dataset / "meta" / "info.json").read_text())
+    assert info["codebase_version"] == "v2.1"
+    assert info["fps"] == 10
+    assert info["total_episodes"] == 2 and info["total_tasks"] == 1
+    assert info["chunks_size"] == 1000 and info["total_chunks"] == 1
+    assert info["data_path"] == "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
+    assert info["splits"] == {"train": "0:2"}
+    f = info["features"]
+    for cam in ("table", "wrist"):
+        assert f[f"observation.images.{cam}"] == {
+            "dtype": "image",
+            "shape": [64, 64, 3],
+            "names": ["height", "width", "channel"],
+        }
+    assert f["observation.state"] == {"dtype": "float32", "shape": [4], "names": ["x", "y", "z", "gripper"]}
+    assert f["action"] == {"dtype": "float32", "shape": [4], "names": ["dx", "dy", "dz", "gripper"]}
+    assert f["timestamp"]["dtype"] == "float32"
+    for k in ("frame_index", "episode_index", "index", "task_index"):
+        assert f[k]["dtype"] == "int64" and f[k]["shape"] == [1]
+    episodes = _jsonl(dataset / "meta" / "episodes.jsonl")
+    assert info["total_frames"] == sum(e["length"] for e in episodes)
+
+
+def test_tasks_and_episodes(dataset: Path) -> None:
+    assert _jsonl(dataset / "meta" / "tasks.jsonl") == [{"task_index": 0, "task": INSTRUCTIONS[TASK]}]
+    episodes = _jsonl(dataset / "meta" / "episodes.jsonl")
+    assert [e["episode_index"] for e in episodes] == [0, 1]
+    for e in episodes:
+        assert e["tasks"] == [INSTRUCTIONS[TASK]] and e["length"] > 50
+
+
+def test_parquet_columns_and_values(dataset: Path) -> None:
+    episodes = _jsonl(dataset / "meta" / "episodes.jsonl")
+    offset = 0
+    for e in episodes:
+        path = dataset / "data" / "chunk-000" / f"episode_{e['episode_index']:06d}.parquet"
+        table = pq.read_table(path)
+        schema = table.schema
+        image_type = pa.struct([("bytes", pa.binary()), ("path", pa.string())])
+        assert schema.field("observation.images.table").type == image_type
+        assert schema.field("observation.images.wrist").type == image_type
+        assert schema.field("observation.state").type == pa.list_(pa.float32())
+        assert schema.field("action").type == pa.list_(pa.float32())
+        assert schema.field("timestamp").type == pa.float32()
+        for k in ("frame_index", "episode_index", "index", "task_index"):
+            assert schema.field(k).type == pa.int64()
+        assert b"huggingface" in schema.metadata
+        n = table.num_rows
+        assert n == e["length"]
+        d = table.to_pydict()
+        assert d["frame_index"] == list(range(n))
+        assert d["episode_index"] == [e["episode_index"]] * n
+        assert d["index"] == list(range(offset, offset + n))
+        assert d["task_index"] == [0] * n
+        np.testing.assert_allclose(d["timestamp"], np.arange(n) / 10, atol=1e-5)
+        assert all(len(s) == 4 for s in d["observation.state"]) and all(len(a) == 4 for a in d["action"])
+        # the first frame is the seeded reset observation, and the first action is the expert's
+        env = make(TASK)
+        obs, _ = env.reset(seed=7 + e["episode_index"])
+        expert = make_expert(env, seed=7 + e["episode_index"])
+        for cam in ("table", "wrist"):
+            img = np.asarray(Image.open(io.BytesIO(d[f"observation.images.{cam}"][0]["bytes"])))
+            assert img.dtype == np.uint8 and img.shape == (64, 64, 3)
+            np.testing.assert_array_equal(img, obs[cam])
+            assert d[f"observation.images.{cam}"][0]["path"].endswith(".png")
+        np.testing.assert_array_equal(np.asarray(d["observation.state"][0], dtype=np.float32), obs["state"])
+        np.testing.assert_array_equal(np.asarray(d["action"][0], dtype=np.float32), expert(obs))
+        offset += n
+
+
+def test_episode_stats(dataset: Path) -> None:
+    rows = _jsonl(dataset / "meta" / "episodes_stats.jsonl")
+    episodes = _jsonl(dataset / "meta" / "episodes.jsonl")
+    assert [r["episode_index"] for r in rows] == [0, 1]
+    for r, e in zip(rows, episodes):
+        st = r["stats"]
+        for cam in ("table", "wrist"):
+            s = st[f"observation.images.{cam}"]
+            for k in ("min", "max", "mean", "std"):
+                a = np.asarray(s[k])
+                assert a.shape == (3, 1, 1) and np.all((0.0 <= a) & (a <= 1.0)), k
+            assert s["count"] == [e["length"]]
+        for key in ("observation.state", "action"):
+            s = st[key]
+            assert all(np.asarray(s[k]).shape == (4,) for k in ("min", "max", "mean", "std"))
+            assert np.all(np.asarray(s["min"]) <= np.asarray(s["mean"]))
+            assert np.all(np.asarray(s["mean"]) <= np.asarray(s["max"]))
+        assert st["frame_index"]["min"] == [0] and st["frame_index"]["max"] == [e["length"] - 1]
+    stats = json.loads((dataset / "meta" / "stats.json").read_text())
+    assert stats["observation.state"]["count"] == [sum(e["length"] for e in episodes)]
+
+
+def test_refuses_to_overwrite(dataset: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--task", TASK, "--episodes", "1", "--out", str(dataset), "--quiet"]) == 2
+    assert "not empty" in capsys.readouterr().err

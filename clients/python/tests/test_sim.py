@@ -1,0 +1,253 @@
+"""hamlet_sim: registration, spaces, dynamics, success criteria, step limits and the experts."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hamlet_sim
+from hamlet_sim import EXPERT_MEAN_STEPS, STEP_LIMITS, TASKS, make, make_expert
+from hamlet_sim.measure import expert_lengths
+from hamlet_sim.world import GRID, READY_POSE, World
+
+INSTRUCTIONS = {
+    "PickPlaceTwice": "pick up the cube and place it on the other side, twice, then return",
+    "PickPlaceThrice": "pick up the cube and place it on the other side, three times, then return",
+    "CoverAndStack": "cover the cube with the nearest cup, then stack the other cup on top",
+    "SwapCubes": "swap the two cubes using the auxiliary site",
+}
+PARTIAL_EVENT = {"PickPlaceTwice": "PnP Once", "PickPlaceThrice": "PnP Once", "CoverAndStack": "Cover Cube", "SwapCubes": "Stage Cube"}
+
+
+def test_tasks_registered() -> None:
+    assert TASKS == {name: f"hamlet_sim/{name}-v0" for name in INSTRUCTIONS}
+    for name, env_id in TASKS.items():
+        assert env_id in gym.registry
+        for key in (name, env_id):
+            env = make(key)
+            assert env.unwrapped.instruction == INSTRUCTIONS[name]
+            assert env.unwrapped.task_name == name
+            env.close()
+    with pytest.raises(ValueError, match="unknown task"):
+        make("NoSuchTask")
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_spaces_and_info(name: str) -> None:
+    env = gym.make(TASKS[name])
+    space = env.observation_space
+    assert space["table"].shape == (64, 64, 3) and space["table"].dtype == np.uint8
+    assert space["wrist"].shape == (64, 64, 3) and space["wrist"].dtype == np.uint8
+    assert space["state"].shape == (4,) and space["state"].dtype == np.float32
+    assert env.action_space.shape == (4,) and env.action_space.dtype == np.float32
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    obs, info = env.reset(seed=0)
+    assert space.contains(obs)
+    np.testing.assert_array_equal(obs["state"], np.array([*READY_POSE, 1.0], dtype=np.float32))
+    for step in range(3):
+        assert info["instruction"] == INSTRUCTIONS[name]
+        assert info["success"] is False and info["partial_success"] is False
+        if "PickPlace" in name:
+            assert info["pnp_count"] == 0
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert space.contains(obs) and reward == 0.0 and not terminated and not truncated
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_layouts_are_seeded(name: str) -> None:
+    env = make(name)
+    a, _ = env.reset(seed=11)
+    b, _ = env.reset(seed=11)
+    c, _ = env.reset(seed=12)
+    assert a["table"].tobytes() == b["table"].tobytes() and a["wrist"].tobytes() == b["wrist"].tobytes()
+    assert a["table"].tobytes() != c["table"].tobytes()
+
+
+def test_explicit_layout_is_validated() -> None:
+    env = make("SwapCubes")
+    env.reset(seed=0)
+    good = dict(env.unwrapped.layout)
+    env.reset(options={"layout": good})
+    assert env.unwrapped.layout == good
+    with pytest.raises(ValueError, match="layout.aux"):
+        env.reset(options={"layout": {**good, "aux": (0.5, 0.1)}})
+    cover = make("CoverAndStack")
+    with pytest.raises(ValueError, match="nearest cup ambiguous"):
+        cover.reset(options={"layout": {"cube": (0.5, 0.6), "cups": [(0.2, 0.6), (0.8, 0.6)]}})
+
+
+def test_controller_grid_and_speeds() -> None:
+    w = World()
+    w.step(np.array([1.0, -1.0, -1.0, -1.0], dtype=np.float32))
+    assert np.all(np.abs(w.grip / GRID - np.round(w.grip / GRID)) < 1e-12)
+    np.testing.assert_allclose(w.grip, [READY_POSE[0] + 0.04, READY_POSE[1] - 0.04, READY_POSE[2] - 0.06], atol=GRID)
+    w.step(np.array([0, 0, 0, 1.0], dtype=np.float32))
+    assert w.opening == 0.75  # closes by 0.25 a step, opens by 0.25 a step
+    w.step(np.array([0, 0, 0, -1.0], dtype=np.float32))
+    assert w.opening == 1.0
+    for _ in range(40):
+        w.step(np.array([-1, -1, 1, 0], dtype=np.float32))
+    np.testing.assert_array_equal(w.grip, [0.0, 0.0, 1.0])  # clipped to the workspace
+
+
+def test_grasp_needs_open_fingers_around_the_object() -> None:
+    env = make("PickPlaceTwice").unwrapped
+    env.reset(seed=0)
+    cube = env.world.objects[0].xy.copy()
+    env.world.grip = np.array([cube[0], cube[1], 0.02])
+    env.world.opening = 0.2  # fingers already closed: pushing down on a closed gripper grasps nothing
+    env.step(np.array([0, 0, 0, 1], dtype=np.float32))
+    assert env.world.held is None
+    for _ in range(4):
+        env.step(np.array([0, 0, 0, -1], dtype=np.float32))
+    for _ in range(3):
+        env.step(np.array([0, 0, 0, 1], dtype=np.float32))
+    assert env.world.held == 0 and env.world.opening == pytest.approx(0.45)
+    env.step(np.array([0, 0, 1, 1], dtype=np.float32))
+    assert env.world.base(0) > 0.0  # lifted with the gripper
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_expert_solves_100_seeds_and_step_limit_matches(name: str) -> None:
+    lengths, ok = expert_lengths(name, range(100))
+    assert all(ok), [s for s, o in enumerate(ok) if not o]
+    mean = float(np.mean(lengths))
+    # EXPERT_MEAN_STEPS is hard-coded from `python -m hamlet_sim.measure` (the same computation)
+    assert mean == pytest.approx(EXPERT_MEAN_STEPS[name], abs=0.006)
+    assert STEP_LIMITS[name] == math.ceil(2.5 * EXPERT_MEAN_STEPS[name])
+    assert max(lengths) < STEP_LIMITS[name]
+    assert 80 <= mean <= 250  # 16 actions per inference call: a handful to a dozen calls
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_partial_success_precedes_success(name: str) -> None:
+    env = make(name)
+    obs, info = env.reset(seed=3)
+    expert = make_expert(env, seed=3)
+    t_partial = t_success = None
+    total_reward = 0.0
+    done, t = False, 0
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(expert(obs))
+        total_reward += reward
+        t += 1
+        if info["partial_success"] and t_partial is None:
+            t_partial = t
+            u = env.unwrapped
+            if "PickPlace" in name:
+                assert info["pnp_count"] == 1
+            elif name == "CoverAndStack":
+                assert u.world.objects[u.progress["nearest"]].covers == 0
+            else:
+                assert u.world.in_site(0, "aux")
+        if info["success"]:
+            t_success = t
+        done = terminated or truncated
+    assert terminated and not truncated and t_partial is not None and t_success == t
+    assert t_partial < t_success and total_reward == 1.0
+    if name == "PickPlaceThrice":
+        assert info["pnp_count"] == 3
+    if "PickPlace" in name:
+        np.testing.assert_allclose(obs["state"][:3], READY_POSE, atol=0.03)
+
+
+def test_pick_place_twice_third_transfer_is_not_success() -> None:
+    """Overdoing it (three transfers, then ready) must not count for the Twice task."""
+
+    class ThreeTimes:  # the Twice env, as the expert sees it, asks for three transfers
+        def __init__(self, env: gym.Env) -> None:
+            self._env = env
+
+        @property
+        def unwrapped(self) -> "ThreeTimes":
+            return self
+
+        def __getattr__(self, name: str):  # noqa: ANN204
+            return 3 if name == "n_transfers" else getattr(self._env, name)
+
+    env = make("PickPlaceTwice").unwrapped
+    obs, info = env.reset(seed=4)
+    expert = make_expert(ThreeTimes(env), seed=4)  # type: ignore[arg-type]
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(expert(obs))
+        done = terminated or truncated or expert.done
+    assert info["pnp_count"] == 3 and not info["success"] and info["partial_success"]
+    assert not terminated
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_truncates_at_step_limit(name: str) -> None:
+    env = make(name)
+    env.reset(seed=0)
+    zero = np.zeros(4, dtype=np.float32)
+    for t in range(1, STEP_LIMITS[name] + 1):
+        _, _, terminated, truncated, info = env.step(zero)
+        assert not terminated
+        assert truncated == (t == STEP_LIMITS[name])
+    assert not info["success"]
+    assert env.spec.max_episode_steps == STEP_LIMITS[name]
+    short = make(name, step_limit=5)
+    short.reset(seed=0)
+    assert [short.step(zero)[3] for _ in range(5)] == [False] * 4 + [True]
+    long = make(name, step_limit=STEP_LIMITS[name] + 10)
+    assert long.spec.max_episode_steps == long.unwrapped.step_limit == STEP_LIMITS[name] + 10
+
+
+def test_snapshot_restore_round_trip() -> None:
+    env = make("CoverAndStack").unwrapped
+    obs, _ = env.reset(seed=2)
+    expert = make_expert(env, seed=2)
+    for _ in range(40):
+        obs, *_ = env.step(expert(obs))
+    snap = env.get_sim_state()
+    a = np.array([0.3, -0.2, 0.1, 1.0], dtype=np.float32)
+    first = [env.step(a)[0] for _ in range(10)]
+    env.set_sim_state(snap)
+    second = [env.step(a)[0] for _ in range(10)]
+    for x, y in zip(first, second):
+        for k in x:
+            assert x[k].tobytes() == y[k].tobytes()
+
+
+def test_covered_cube_is_invisible_and_gripper_drawn() -> None:
+    env = make("CoverAndStack").unwrapped
+    obs, _ = env.reset(seed=1)
+    blue = lambda img: int(np.sum((img[..., 2] > 150) & (img[..., 0] < 100)))  # noqa: E731
+    assert blue(obs["table"]) > 0
+    expert = make_expert(env, seed=1)
+    info = {"partial_success": False}
+    while not info["partial_success"]:
+        obs, _, _, _, info = env.step(expert(obs))
+    assert blue(obs["table"]) == 0 and blue(obs["wrist"]) == 0
+    # the gripper is drawn: moving it changes both views; opening it changes the wrist view
+    w = env.world.copy()
+    before = (w.render_table(), w.render_wrist())
+    w.grip = w.grip + np.array([0.0, 0.0, 0.1])
+    assert not np.array_equal(before[0], w.render_table())
+    w2 = env.world.copy()
+    w2.opening = 0.5
+    assert not np.array_equal(before[1], w2.render_wrist())
+
+
+def test_render_rgb_array() -> None:
+    env = make("SwapCubes", render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.dtype == np.uint8 and img.shape == (256, 256 * 2 + 4, 3)
+
+
+def test_expert_follows_resets() -> None:
+    env = make("PickPlaceTwice")
+    expert = make_expert(env, seed=0)
+    for seed in (0, 1):
+        obs, info = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(expert(obs))
+            done = terminated or truncated
+        assert info["success"]
+    assert hamlet_sim.INSTRUCTIONS["PickPlaceTwice"] == INSTRUCTIONS["PickPlaceTwice"]
