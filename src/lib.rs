@@ -26,7 +26,10 @@ pub mod proto {
         tonic::include_file_descriptor_set!("hamlet_v1_descriptor");
 }
 
+pub mod client;
 pub mod data;
+pub mod engine;
 pub mod metrics;
 pub mod model;
+pub mod service;
 pub mod session;

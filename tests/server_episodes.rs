@@ -162,6 +162,7 @@ async fn concurrent_episodes_match_sequential_ones() {
             worst = worst.max((x - y).abs() / (1.0 + y.abs()));
         }
     }
+    eprintln!("largest relative difference, concurrent vs sequential: {worst:e}");
     // Batched and single steps may sum in a different order: allow float rounding only.
     assert!(worst <= 1e-4, "concurrent and sequential actions differ by {worst}");
     let text = server.metrics().await;

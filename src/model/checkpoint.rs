@@ -338,3 +338,89 @@ impl candle_nn::var_builder::SimpleBackend for SeededInit {
         false
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::policy::Policy;
+
+    fn bytes(t: &Tensor) -> Vec<u32> {
+        t.flatten_all().unwrap().to_vec1::<f32>().unwrap().into_iter().map(f32::to_bits).collect()
+    }
+
+    #[test]
+    fn save_load_round_trip_is_bit_exact() {
+        let ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 7).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        ckpt.save(dir.path()).unwrap();
+        let back = Checkpoint::load(dir.path()).unwrap();
+        assert_eq!(back.config, ckpt.config);
+        assert_eq!(back.stats, ckpt.stats);
+        assert_eq!(back.tensors.len(), ckpt.tensors.len());
+        for (name, t) in &ckpt.tensors {
+            let u = back.tensors.get(name).unwrap_or_else(|| panic!("{name} lost in the round trip"));
+            assert_eq!(t.dims(), u.dims(), "{name}");
+            assert_eq!(bytes(t), bytes(u), "{name} changed in the round trip");
+        }
+        let words = "pick up the cube and place it on the other side, twice, then return";
+        assert_eq!(back.tokenizer.encode(words).unwrap(), ckpt.tokenizer.encode(words).unwrap());
+    }
+
+    #[test]
+    fn random_init_is_deterministic_by_seed() {
+        let a = Checkpoint::random_init(&PolicyConfig::tiny(), 1).unwrap();
+        let b = Checkpoint::random_init(&PolicyConfig::tiny(), 1).unwrap();
+        let c = Checkpoint::random_init(&PolicyConfig::tiny(), 2).unwrap();
+        let name = "memory_transformer.blocks.0.attn.q_proj.weight";
+        assert_eq!(bytes(&a.tensors[name]), bytes(&b.tensors[name]));
+        assert_ne!(bytes(&a.tensors[name]), bytes(&c.tensors[name]));
+        // Init hints are honoured: norms start at one, Linear weights at std 0.02.
+        let norm = a.tensors["memory_transformer.final_norm.weight"].to_vec1::<f32>().unwrap();
+        assert!(norm.iter().all(|v| *v == 1.0));
+        let w = a.tensors[name].flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let std = (w.iter().map(|v| v * v).sum::<f32>() / w.len() as f32).sqrt();
+        assert!((std - 0.02).abs() < 0.002, "std {std}");
+    }
+
+    #[test]
+    fn a_missing_tensor_is_named() {
+        let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 0).unwrap();
+        ckpt.tensors.remove("action_head.model.proj_out_2.weight");
+        let err = Policy::from_checkpoint(&ckpt, None).err().expect("must fail").to_string();
+        assert!(err.contains("action_head.model.proj_out_2.weight") && err.contains("missing"), "{err}");
+    }
+
+    #[test]
+    fn a_misshaped_tensor_names_expected_and_found_shapes() {
+        let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 0).unwrap();
+        let name = "memory_transformer.blocks.1.ffn.up_proj.weight";
+        ckpt.tensors.insert(name.into(), Tensor::zeros((3, 5), DType::F32, &Device::Cpu).unwrap());
+        let err = Policy::from_checkpoint(&ckpt, None).err().expect("must fail").to_string();
+        assert!(err.contains(name) && err.contains("[3, 5]") && err.contains("[512, 128]"), "{err}");
+    }
+
+    #[test]
+    fn single_frame_checkpoints_need_no_memory_module() {
+        let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 0).unwrap();
+        ckpt.tensors.retain(|name, _| !name.starts_with("memory_transformer."));
+        assert!(Policy::from_checkpoint(&ckpt, None).is_err());
+        let policy = Policy::from_checkpoint(&ckpt, Some(crate::model::MemoryMode::SingleFrame)).unwrap();
+        assert_eq!(policy.history_length(), 1);
+    }
+
+    #[test]
+    fn loading_errors_name_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let err = Checkpoint::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("config.json"), "{err}");
+        let ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 0).unwrap();
+        ckpt.save(dir.path()).unwrap();
+        std::fs::write(dir.path().join(STATS_FILE), "{\"action\": 3}").unwrap();
+        let err = Checkpoint::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("stats.json"), "{err}");
+        std::fs::remove_file(dir.path().join(WEIGHTS_FILE)).unwrap();
+        ckpt.stats.to_json().map(|s| std::fs::write(dir.path().join(STATS_FILE), s)).unwrap().unwrap();
+        let err = Checkpoint::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("model.safetensors"), "{err}");
+    }
+}

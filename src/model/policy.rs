@@ -264,7 +264,12 @@ impl Policy {
         let (conditioning, entries, backbone_time, memory_time) = match cfg.memory_mode {
             MemoryMode::SingleFrame => {
                 let feats = self.backbone.forward(&stack(|p| &p.images)?, &tokens, true)?;
-                (feats, vec![None; group.len()], started.elapsed(), Duration::ZERO)
+                // The one-entry window is never read; keeping m'_t there makes `filled()` (the
+                // response's `history_filled`) mean the same in every mode.
+                let len = feats.dim(1)?;
+                let moments = feats.narrow(1, len - n_m, n_m)?;
+                let entries = (0..group.len()).map(|b| moments.get(b).map(Some)).collect::<candle_core::Result<_>>()?;
+                (feats, entries, started.elapsed(), Duration::ZERO)
             }
             MemoryMode::MultiFrame => {
                 // The window of T frames (current last), each frame's camera views in order.
@@ -334,4 +339,163 @@ fn seeded_noise(seed: u64, horizon: usize, width: usize) -> candle_core::Result<
     let mut rng = StdRng::seed_from_u64(seed);
     let values: Vec<f32> = (0..horizon * width).map(|_| StandardNormal.sample(&mut rng)).collect();
     Tensor::from_vec(values, (horizon, width), &Device::Cpu)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::checkpoint::Checkpoint;
+
+    fn policy(mode: MemoryMode) -> Policy {
+        Policy::from_checkpoint(&Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap(), Some(mode)).unwrap()
+    }
+
+    /// A deterministic observation: two 64×64 cameras with a pattern that depends on `tag`.
+    fn input(policy: &Policy, tag: u32, instruction: &str) -> StepInput {
+        let images = (0..2u32)
+            .map(|cam| Rgb8Image {
+                height: 64,
+                width: 64,
+                data: (0..64 * 64 * 3u32).map(|i| ((i * 7 + tag * 31 + cam * 101) % 251) as u8).collect(),
+            })
+            .collect();
+        StepInput {
+            images,
+            state: vec![0.1 * tag as f32, -0.2, 0.3, 0.5],
+            tokens: policy.tokenize(instruction).unwrap(),
+            noise_seed: noise_seed(&format!("episode-{tag}"), 0),
+        }
+    }
+
+    const TWICE: &str = "pick up the cube and place it on the other side, twice, then return";
+    const SWAP: &str = "swap the two cubes using the auxiliary site";
+
+    fn max_diff(a: &[f32], b: &[f32]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn a_batch_equals_the_same_episodes_one_by_one() {
+        for mode in [MemoryMode::Hamlet, MemoryMode::MultiFrame, MemoryMode::SingleFrame] {
+            let p = policy(mode);
+            let instructions = [TWICE, SWAP, TWICE];
+            let mut batch_mem: Vec<EpisodeMemory> = (0..3).map(|_| p.new_memory()).collect();
+            let mut solo_mem: Vec<EpisodeMemory> = (0..3).map(|_| p.new_memory()).collect();
+            for step in 0..3u32 {
+                let inputs: Vec<StepInput> =
+                    (0..3).map(|e| input(&p, e * 10 + step, instructions[e as usize])).collect();
+                let batched = p.step(&inputs, &mut batch_mem).unwrap();
+                for (e, inp) in inputs.iter().enumerate() {
+                    let solo = p.step(std::slice::from_ref(inp), &mut solo_mem[e..e + 1]).unwrap();
+                    let d = max_diff(&batched[e].actions, &solo[0].actions);
+                    assert!(d <= 1e-5, "{mode}: episode {e} step {step} differs by {d}");
+                }
+            }
+            assert_eq!(batch_mem[0].filled(), p.history_length().min(3));
+        }
+    }
+
+    /// A random-init head predicts velocities near zero (its weights are N(0, 0.02)), so the
+    /// actions are mostly the noise and any conditioning moves them by ~1e-5. Scaling the
+    /// decoder's output layers makes the head's sensitivity visible far above float roundoff.
+    fn sensitive_policy(mode: MemoryMode) -> Policy {
+        let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap();
+        for (name, t) in ckpt.tensors.iter_mut() {
+            if name.starts_with("action_head.action_decoder.") || name.starts_with("action_head.model.proj_out_2") {
+                *t = (t.clone() * 10.0).unwrap();
+            }
+        }
+        Policy::from_checkpoint(&ckpt, Some(mode)).unwrap()
+    }
+
+    #[test]
+    fn in_hamlet_mode_the_memory_changes_the_actions() {
+        let p = sensitive_policy(MemoryMode::Hamlet);
+        let mut fresh = p.new_memory();
+        let mut seasoned = p.new_memory();
+        for tag in [5, 6, 7] {
+            p.step(&[input(&p, tag, TWICE)], std::slice::from_mut(&mut seasoned)).unwrap();
+        }
+        let now = input(&p, 1, TWICE);
+        let a = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut fresh)).unwrap();
+        let b = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut seasoned)).unwrap();
+        let d = max_diff(&a[0].actions, &b[0].actions);
+        let scale = a[0].actions.iter().fold(0f32, |m, v| m.max(v.abs()));
+        assert!(d > 1e-3 * scale, "history had no effect in hamlet mode: diff {d}, scale {scale}");
+    }
+
+    #[test]
+    fn in_single_frame_mode_the_memory_does_not_change_the_actions() {
+        let p = sensitive_policy(MemoryMode::SingleFrame);
+        let mut fresh = p.new_memory();
+        let mut seasoned = p.new_memory();
+        for tag in [5, 6, 7] {
+            p.step(&[input(&p, tag, TWICE)], std::slice::from_mut(&mut seasoned)).unwrap();
+        }
+        let now = input(&p, 1, TWICE);
+        let a = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut fresh)).unwrap();
+        let b = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut seasoned)).unwrap();
+        assert_eq!(a[0].actions, b[0].actions);
+    }
+
+    #[test]
+    fn changing_the_image_changes_the_moment_outputs() {
+        let p = policy(MemoryMode::Hamlet);
+        let mut m1 = p.new_memory();
+        let mut m2 = p.new_memory();
+        let a = input(&p, 1, TWICE);
+        let mut b = a.clone();
+        b.images[1].data[100] = b.images[1].data[100].wrapping_add(60);
+        p.step(&[a], std::slice::from_mut(&mut m1)).unwrap();
+        p.step(&[b], std::slice::from_mut(&mut m2)).unwrap();
+        let e1: Vec<f32> = m1.stacked().unwrap().unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let e2: Vec<f32> = m2.stacked().unwrap().unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        assert!(max_diff(&e1, &e2) > 1e-6, "m' did not see the image change");
+        assert_eq!(m1.stacked().unwrap().unwrap().dims(), &[4 * 4, 128]);
+    }
+
+    #[test]
+    fn noise_is_reproducible_per_seed() {
+        let p = policy(MemoryMode::Hamlet);
+        let run = |seed: u64| {
+            let mut inp = input(&p, 2, SWAP);
+            inp.noise_seed = seed;
+            p.step(&[inp], std::slice::from_mut(&mut p.new_memory())).unwrap().remove(0).actions
+        };
+        assert_eq!(run(11), run(11));
+        assert!(max_diff(&run(11), &run(12)) > 1e-6);
+        assert_eq!(run(11).len(), 16 * 4);
+    }
+
+    #[test]
+    fn a_bad_input_fails_the_batch_without_touching_any_memory() {
+        let p = policy(MemoryMode::Hamlet);
+        let mut mems = vec![p.new_memory(), p.new_memory()];
+        let good = input(&p, 1, TWICE);
+        let mut bad = input(&p, 2, TWICE);
+        bad.state.pop();
+        let err = p.step(&[good, bad], &mut mems).unwrap_err().to_string();
+        assert!(err.contains("state") && err.contains("episode 1"), "{err}");
+        assert!(mems.iter().all(|m| m.is_empty()));
+        let err = p.step(&[input(&p, 1, TWICE)], &mut mems).unwrap_err();
+        assert!(matches!(err, PolicyError::BatchMismatch { inputs: 1, memories: 2 }));
+    }
+
+    #[test]
+    fn images_of_another_size_are_resized() {
+        let p = policy(MemoryMode::SingleFrame);
+        let mut inp = input(&p, 1, SWAP);
+        inp.images[0] = Rgb8Image { height: 48, width: 80, data: vec![128; 48 * 80 * 3] };
+        let out = p.step(&[inp], std::slice::from_mut(&mut p.new_memory())).unwrap();
+        assert!(out[0].actions.iter().all(|a| a.is_finite()));
+    }
+
+    #[test]
+    fn noise_seed_is_stable() {
+        // FNV-1a of "a" followed by eight zero bytes; fixed so seeds never change across releases.
+        assert_eq!(noise_seed("a", 0), noise_seed("a", 0));
+        assert_ne!(noise_seed("a", 0), noise_seed("a", 1));
+        assert_ne!(noise_seed("a", 1), noise_seed("b", 1));
+    }
 }

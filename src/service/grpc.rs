@@ -231,7 +231,8 @@ impl PolicyServiceImpl {
             episode_id: req.episode_id,
             step: req.step,
             actions: Some(validation::actions_tensor(&stepped.output.actions, horizon, dim)),
-            history_filled: stepped.memory.filled() as u32,
+            // The current frame always counts (single_frame mode never pushes to its window).
+            history_filled: stepped.memory.filled().clamp(1, self.inner.policy.history_length().max(1)) as u32,
             timing: Some(Timing {
                 queue_ms: ms(stepped.queue_time),
                 decode_ms: ms(decode_time),
