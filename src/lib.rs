@@ -26,6 +26,7 @@ pub mod proto {
         tonic::include_file_descriptor_set!("hamlet_v1_descriptor");
 }
 
+pub mod cli;
 pub mod client;
 pub mod data;
 pub mod engine;
