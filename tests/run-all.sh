@@ -6,18 +6,20 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-echo "== cargo build (debug, dependencies at opt-level 3)"
-cargo build --locked --bins
-
-echo "== cargo test"
-cargo test --locked
-
-echo "== python: install clients/python into .venv"
+echo "== python: install clients/python (and its test extras) into .venv"
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet "./clients/python[test]"
+# Rust tests that cross-check against NumPy or run the recorder use this interpreter.
+export PATH="$PWD/.venv/bin:$PATH"
 
-echo "== pytest"
-HAMLET_BIN="$PWD/target/debug/hamlet" .venv/bin/python -m pytest clients/python/tests -q
+echo "== cargo build (debug; dependencies at opt-level 3)"
+cargo build --locked --bins
+
+echo "== cargo test"
+cargo test --locked
+
+echo "== pytest (live server tests must run, not skip)"
+HAMLET_LIVE=1 HAMLET_BIN="$PWD/target/debug/hamlet" python -m pytest clients/python/tests -q

@@ -268,7 +268,7 @@ impl Policy {
                 // response's `history_filled`) mean the same in every mode.
                 let len = feats.dim(1)?;
                 let moments = feats.narrow(1, len - n_m, n_m)?;
-                let entries = (0..group.len()).map(|b| moments.get(b).map(Some)).collect::<candle_core::Result<_>>()?;
+                let entries = (0..group.len()).map(|b| moments.get(b)?.copy().map(Some)).collect::<candle_core::Result<_>>()?;
                 (feats, entries, started.elapsed(), Duration::ZERO)
             }
             MemoryMode::MultiFrame => {
@@ -295,7 +295,9 @@ impl Policy {
                 let mut windows = Vec::with_capacity(group.len());
                 let mut entries = Vec::with_capacity(group.len());
                 for (b, memory_b) in memories.iter().enumerate() {
-                    let m_t = moments.get(b)?;
+                    // `copy` so the history holds n_m·d floats, not a view that would keep the
+                    // whole batch's features alive for as long as the episode lives.
+                    let m_t = moments.get(b)?.copy()?;
                     windows.push(Tensor::cat(&memory_b.window_with(&m_t), 0)?);
                     entries.push(Some(m_t));
                 }

@@ -1,0 +1,231 @@
+//! `hamlet bench`: measurements of the policy itself, in-process, without the server around it.
+//!
+//! - [`efficiency`]: the paper's efficiency table (Table 4) measured on this machine —
+//!   single-frame, multi-frame and HAMLET at several history lengths, same weights and inputs,
+//!   latency and peak memory per step with their ratios to single-frame.
+//! - [`step`]: the time of one policy step at a few batch sizes.
+//! - [`stats`]: median and percentiles.
+//!
+//! Both benchmarks drive [`Workload`]s: a policy plus one episode memory per batch slot, fed
+//! deterministic synthetic observations, so every configuration sees exactly the same inputs.
+//! Peak memory comes from the counting global allocator ([`crate::metrics::alloc`]), which only
+//! the `hamlet` binary installs; elsewhere it is reported as unavailable, never as zero.
+
+pub mod efficiency;
+pub mod stats;
+pub mod step;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Subcommand;
+
+use crate::metrics::alloc::PeakWindow;
+use crate::model::checkpoint::Checkpoint;
+use crate::model::policy::{noise_seed, Policy, Rgb8Image, StageTimes, StepInput};
+use crate::session::EpisodeMemory;
+
+pub use efficiency::EfficiencyArgs;
+pub use step::StepArgs;
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// The paper's efficiency table (Table 4) measured here: latency and peak memory per step of
+    /// single-frame, multi-frame and HAMLET at several history lengths, as ratios to single-frame.
+    Efficiency(EfficiencyArgs),
+    /// Time of one policy step at a few batch sizes (median, p90, per-episode time, steps/s).
+    Step(StepArgs),
+}
+
+/// Runs a parsed `hamlet bench` command.
+pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
+    match cmd {
+        BenchCommand::Efficiency(args) => efficiency::run(args),
+        BenchCommand::Step(args) => step::run(args),
+    }
+}
+
+/// The checkpoint to measure: a directory, or the built-in model when none is given.
+pub(crate) fn load_checkpoint(dir: Option<&Path>) -> anyhow::Result<(Checkpoint, String)> {
+    match dir {
+        Some(dir) => {
+            let ckpt = Checkpoint::load(dir).with_context(|| format!("cannot load checkpoint {}", dir.display()))?;
+            Ok((ckpt, dir.display().to_string()))
+        }
+        None => Ok((Checkpoint::builtin().context("cannot build the built-in model")?, "built-in".into())),
+    }
+}
+
+/// The same checkpoint with only `config.hamlet.history_length` changed. The weights do not
+/// depend on T (the memory module has no length limit; RoPE positions are computed per call),
+/// so this is how one checkpoint is measured at history 4 and 8. Tensors are shared, not copied.
+pub fn with_history_length(ckpt: &Checkpoint, history_length: usize) -> anyhow::Result<Checkpoint> {
+    let mut out = ckpt.clone();
+    out.config.hamlet.history_length = history_length;
+    out.config.validate().map_err(|m| anyhow::anyhow!("history length {history_length}: {m}"))?;
+    Ok(out)
+}
+
+/// The machine the numbers came from, printed with every result.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MachineInfo {
+    /// Logical CPUs this process may use (what `nproc` prints).
+    pub cpus: usize,
+    /// `model name` from /proc/cpuinfo, or "unknown".
+    pub cpu_model: String,
+    pub os: String,
+}
+
+impl MachineInfo {
+    pub fn detect() -> Self {
+        let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|text| {
+                text.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split_once(':'))
+                    .map(|(_, v)| v.trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown".into());
+        MachineInfo { cpus, cpu_model, os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH) }
+    }
+
+    pub fn describe(&self) -> String {
+        format!("{} CPU(s) (nproc), {}, {}, candle CPU backend", self.cpus, self.cpu_model, self.os)
+    }
+}
+
+/// One measured step.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sample {
+    /// Wall time of `Policy::step` for the whole batch.
+    pub latency: Duration,
+    /// Stage times of the batch (each episode is charged the batch's stage time).
+    pub stages: StageTimes,
+    /// Peak bytes allocated during the step above the level just before it; `None` without the
+    /// counting allocator.
+    pub peak_bytes: Option<usize>,
+}
+
+/// A policy with `batch` running episodes. Episode ids (and so the noise seeds) and the
+/// observations depend only on (slot, step), so two workloads over different policies see the
+/// same inputs step for step.
+pub(crate) struct Workload {
+    pub policy: Policy,
+    memories: Vec<EpisodeMemory>,
+    episode_ids: Vec<String>,
+    tokens: Vec<u32>,
+    next_step: u64,
+}
+
+impl Workload {
+    pub fn new(policy: Policy, batch: usize) -> anyhow::Result<Self> {
+        anyhow::ensure!(batch >= 1, "batch size must be at least 1");
+        // One instruction for every slot: equal token counts run as one batched forward pass.
+        let instruction = policy
+            .config()
+            .embodiment
+            .instructions
+            .first()
+            .cloned()
+            .unwrap_or_else(|| "pick up the cube".into());
+        let tokens = policy.tokenize(&instruction).with_context(|| format!("cannot tokenize {instruction:?}"))?;
+        let memories = (0..batch).map(|_| policy.new_memory()).collect();
+        let episode_ids = (0..batch).map(|b| format!("bench-episode-{b}")).collect();
+        Ok(Workload { policy, memories, episode_ids, tokens, next_step: 0 })
+    }
+
+    /// Steps every episode once. Inputs are built before the timer and the peak window open, as
+    /// the server decodes a request before the step; outputs are dropped after both close.
+    pub fn step(&mut self) -> anyhow::Result<Sample> {
+        let step = self.next_step;
+        let inputs: Vec<StepInput> = (0..self.memories.len())
+            .map(|slot| StepInput {
+                images: synthetic_images(&self.policy, slot, step),
+                state: synthetic_state(self.policy.config().embodiment.state_dim, slot, step),
+                tokens: self.tokens.clone(),
+                noise_seed: noise_seed(&self.episode_ids[slot], step),
+            })
+            .collect();
+        let window = PeakWindow::start();
+        let started = Instant::now();
+        let outputs = self.policy.step(&inputs, &mut self.memories)?;
+        let latency = started.elapsed();
+        let peak_bytes = window.peak_above_baseline();
+        self.next_step += 1;
+        let stages = outputs.first().map(|o| o.timing).unwrap_or_default();
+        drop(outputs);
+        Ok(Sample { latency, stages, peak_bytes })
+    }
+}
+
+/// A moving pattern per camera, different at every step and slot, so the multi-frame window
+/// and the HAMLET memory hold distinct frames (nothing a cache could exploit).
+fn synthetic_images(policy: &Policy, slot: usize, step: u64) -> Vec<Rgb8Image> {
+    policy
+        .config()
+        .embodiment
+        .cameras
+        .iter()
+        .enumerate()
+        .map(|(cam, spec)| {
+            let n = spec.height as usize * spec.width as usize * 3;
+            let shift = (step as usize * 13 + slot * 31 + cam * 101) % 251;
+            Rgb8Image {
+                height: spec.height,
+                width: spec.width,
+                data: (0..n).map(|i| ((i * 7 + shift) % 251) as u8).collect(),
+            }
+        })
+        .collect()
+}
+
+fn synthetic_state(dim: usize, slot: usize, step: u64) -> Vec<f32> {
+    (0..dim).map(|i| ((step as f32 * 0.05 + slot as f32 * 0.3 + i as f32) * 0.7).sin() * 0.5).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::config::MemoryMode;
+    use crate::model::PolicyConfig;
+
+    #[test]
+    fn history_override_changes_only_the_history_length() {
+        let base = Checkpoint::random_init(&PolicyConfig::tiny(), 1).unwrap();
+        let eight = with_history_length(&base, 8).unwrap();
+        assert_eq!(eight.config.hamlet.history_length, 8);
+        let mut back = eight.config.clone();
+        back.hamlet.history_length = base.config.hamlet.history_length;
+        assert_eq!(back, base.config);
+        assert_eq!(eight.tensors.len(), base.tensors.len());
+        for (name, t) in &base.tensors {
+            let u = &eight.tensors[name];
+            let a: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
+            let b: Vec<f32> = u.flatten_all().unwrap().to_vec1().unwrap();
+            assert_eq!(a, b, "{name}");
+        }
+        for mode in [MemoryMode::Hamlet, MemoryMode::MultiFrame] {
+            let p = Policy::from_checkpoint(&eight, Some(mode)).unwrap();
+            assert_eq!(p.history_length(), 8);
+            assert_eq!(p.new_memory().capacity(), 8);
+        }
+        assert!(with_history_length(&base, 0).is_err());
+    }
+
+    #[test]
+    fn workloads_over_different_policies_see_the_same_inputs() {
+        let ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 1).unwrap();
+        let a = Policy::from_checkpoint(&ckpt, Some(MemoryMode::SingleFrame)).unwrap();
+        let b = Policy::from_checkpoint(&ckpt, Some(MemoryMode::Hamlet)).unwrap();
+        assert_eq!(synthetic_images(&a, 1, 5), synthetic_images(&b, 1, 5));
+        assert_ne!(synthetic_images(&a, 1, 5), synthetic_images(&a, 1, 6));
+        assert_ne!(synthetic_images(&a, 0, 5), synthetic_images(&a, 1, 5));
+        let mut w = Workload::new(b, 2).unwrap();
+        let s = w.step().unwrap();
+        assert!(s.stages.backbone > Duration::ZERO);
+        assert_eq!(w.memories.iter().map(|m| m.filled()).collect::<Vec<_>>(), vec![1, 1]);
+    }
+}
