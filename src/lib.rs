@@ -26,6 +26,7 @@ pub mod proto {
         tonic::include_file_descriptor_set!("hamlet_v1_descriptor");
 }
 
+pub mod bench;
 pub mod cli;
 pub mod client;
 pub mod data;
@@ -34,3 +35,4 @@ pub mod metrics;
 pub mod model;
 pub mod service;
 pub mod session;
+pub mod train;

@@ -159,6 +159,12 @@ impl Workload {
         drop(outputs);
         Ok(Sample { latency, stages, peak_bytes })
     }
+
+    /// Bytes of the first episode's stored history (what the peak leaves out, because it exists
+    /// before the step).
+    pub fn history_bytes(&self) -> usize {
+        self.memories.first().map(|m| m.bytes()).unwrap_or(0)
+    }
 }
 
 /// A moving pattern per camera, different at every step and slot, so the multi-frame window
@@ -184,6 +190,47 @@ fn synthetic_images(policy: &Policy, slot: usize, step: u64) -> Vec<Rgb8Image> {
 
 fn synthetic_state(dim: usize, slot: usize, step: u64) -> Vec<f32> {
     (0..dim).map(|i| ((step as f32 * 0.05 + slot as f32 * 0.3 + i as f32) * 0.7).sin() * 0.5).collect()
+}
+
+/// Runs `steps_each` steps of every workload, `round` steps of one before moving to the next and
+/// around again, so that machine noise (other processes, frequency changes, a build next door)
+/// lands on every configuration alike instead of on whichever ran last.
+pub(crate) fn round_robin(
+    workloads: &mut [Workload],
+    labels: &[String],
+    steps_each: usize,
+    round: usize,
+    progress: &indicatif::ProgressBar,
+    mut record: impl FnMut(usize, Sample),
+) -> anyhow::Result<()> {
+    let round = round.max(1);
+    let mut done = vec![0usize; workloads.len()];
+    while done.iter().any(|&d| d < steps_each) {
+        for (i, workload) in workloads.iter_mut().enumerate() {
+            let k = round.min(steps_each - done[i]);
+            if k == 0 {
+                continue;
+            }
+            progress.set_message(labels.get(i).cloned().unwrap_or_default());
+            for _ in 0..k {
+                let sample = workload.step().with_context(|| format!("step of {}", labels.get(i).map(String::as_str).unwrap_or("?")))?;
+                record(i, sample);
+                progress.inc(1);
+            }
+            done[i] += k;
+        }
+    }
+    Ok(())
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal). No steady tick: a ticking
+/// thread would allocate inside the peak-memory windows.
+pub(crate) fn progress_bar(total: u64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(total);
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{msg:>16} [{bar:40}] {pos}/{len} steps {elapsed_precise} (eta {eta})") {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
 }
 
 #[cfg(test)]

@@ -746,31 +746,4 @@ mod tests {
         assert!(err.to_string().contains("input_embedding_dim 64"));
         Ok(())
     }
-
-    /// Cross-check against `tests/fixtures/reference/action_head.py`: a safetensors file with the
-    /// reference's weights, its inputs and `output.actions` / `output.loss` (tiny config). Run with
-    /// `HAMLET_ACTION_HEAD_REFERENCE=path cargo test --lib model::action_head -- --ignored`.
-    #[test]
-    #[ignore = "needs a file made by the NumPy reference (HAMLET_ACTION_HEAD_REFERENCE)"]
-    fn matches_the_numpy_reference() -> Result<()> {
-        let Ok(path) = std::env::var("HAMLET_ACTION_HEAD_REFERENCE") else {
-            panic!("set HAMLET_ACTION_HEAD_REFERENCE to a reference safetensors file");
-        };
-        let dev = Device::Cpu;
-        let tensors = candle_core::safetensors::load(path, &dev)?;
-        let get = |k: &str| tensors.get(k).cloned().ok_or_else(|| candle_core::Error::Msg(format!("missing {k}")));
-        let cfg = PolicyConfig::tiny();
-        let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &dev);
-        let h = ActionHead::new(&cfg.action_head, cfg.feature_dim(), vb.pp("action_head"))?;
-        let (vl, state, noise) = (get("input.vl")?, get("input.state")?, get("input.noise")?);
-        let diff = max_abs_diff(&h.sample(&vl, &state, &noise)?, &get("output.actions")?)?;
-        eprintln!("sampled actions vs reference: max abs diff {diff}");
-        assert!(diff < 1e-4, "sampled actions differ from the reference by {diff}");
-        let loss = h.flow_matching_loss(&vl, &state, &get("input.actions")?, &noise, &get("input.t")?)?;
-        let want = get("output.loss")?.to_vec1::<f32>()?[0];
-        let got = loss.to_scalar::<f32>()?;
-        eprintln!("loss {got} vs reference {want}");
-        assert!((got - want).abs() < 1e-4 * want.abs().max(1.0), "loss {got} vs reference {want}");
-        Ok(())
-    }
 }

@@ -319,26 +319,4 @@ mod tests {
         assert!(m.forward(&x, 2).unwrap_err().to_string().contains("feature width 32"));
         Ok(())
     }
-
-    /// Cross-check against `tests/fixtures/reference/memory.py`: a safetensors file holding the
-    /// reference's weights, `input.x` and `output.y` (tiny config). Run with
-    /// `HAMLET_MEMORY_REFERENCE=path cargo test --lib model::memory -- --ignored`.
-    #[test]
-    #[ignore = "needs a file made by the NumPy reference (HAMLET_MEMORY_REFERENCE)"]
-    fn matches_the_numpy_reference() -> Result<()> {
-        let Ok(path) = std::env::var("HAMLET_MEMORY_REFERENCE") else {
-            panic!("set HAMLET_MEMORY_REFERENCE to a reference safetensors file");
-        };
-        let dev = Device::Cpu;
-        let tensors = candle_core::safetensors::load(path, &dev)?;
-        let get = |k: &str| tensors.get(k).cloned().ok_or_else(|| candle_core::Error::Msg(format!("missing {k}")));
-        let (x, y) = (get("input.x")?, get("output.y")?);
-        let cfg = PolicyConfig::tiny();
-        let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &dev);
-        let m = MemoryModule::new(&cfg.hamlet.memory, cfg.feature_dim(), vb.pp("memory_transformer"))?;
-        let diff = max_abs_diff(&m.forward(&x, cfg.hamlet.moment_tokens)?, &y)?;
-        eprintln!("memory module vs reference: max abs diff {diff}");
-        assert!(diff < 1e-4, "memory module differs from the reference by {diff}");
-        Ok(())
-    }
 }

@@ -1,0 +1,714 @@
+//! `hamlet train base|tcl|hamlet|multiframe`: the training stages of DESIGN §2 on LeRobot
+//! datasets, writing a checkpoint directory that `hamlet serve --checkpoint DIR` serves.
+//!
+//! - [`stages`]: what each stage trains and how its loss is computed (the model composed exactly
+//!   as [`crate::model::policy::Policy`] serves it).
+//! - [`optim`]: AdamW with saveable state, warm-up + cosine schedule, gradient clipping.
+//! - [`params`]: a checkpoint's tensors split into variables (trained) and frozen tensors.
+//! - [`cache`]: per-frame outputs of the frozen backbone, computed once (stage 2's speed lever).
+//!
+//! The output directory `--out` is itself the checkpoint directory (`config.json`,
+//! `model.safetensors`, `tokenizer.json`, `stats.json`) plus `trainer_state.json` and
+//! `optimizer.safetensors`, rewritten at every periodic checkpoint and at the end. Every random
+//! draw is a pure function of the seed and the step (batch order of (seed, epoch), noise, flow
+//! times, TCL negatives and augmentations of (seed, step)), and cached values are pure functions
+//! of their frame, so `--resume` from a checkpoint continues bit for bit as if never stopped.
+
+pub mod cache;
+pub mod optim;
+pub mod params;
+pub mod stages;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::data::{DataError, FrameRef, LeRobotDataset, MultiDataset, SampleConfig};
+use crate::model::checkpoint::{init_tensors, Checkpoint, CheckpointError};
+use crate::model::config::{MemoryMode, PolicyConfig};
+use crate::model::memory::MemoryModule;
+use crate::model::action_head::MomentProjector;
+use crate::model::tokenizer::TokenizerError;
+
+use optim::{clip_scale, AdamW, AdamWConfig, LrSchedule, OptimError};
+use params::Params;
+use stages::{is_trainable, StageInputs, StageModel};
+
+/// `trainer_state.json` in the output directory.
+pub const TRAINER_STATE_FILE: &str = "trainer_state.json";
+/// `optimizer.safetensors` in the output directory.
+pub const OPTIMIZER_FILE: &str = "optimizer.safetensors";
+
+/// A training stage (DESIGN §2, "Training stages").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// Stage 0: single-frame VLA, everything trainable, flow matching (hamlet-tiny has no
+    /// pretrained weights). Saved as `single_frame`.
+    Base,
+    /// Stage 1: time-contrastive learning of the moment tokens (+ projector); backbone frozen.
+    Tcl,
+    /// Stage 2: memory module + action head on T-frame samples; backbone and moment tokens
+    /// frozen, their per-frame outputs cached. Saved as `hamlet`.
+    Hamlet,
+    /// The multi-frame baseline: the backbone sees T frames' image tokens; saved as `multi_frame`.
+    Multiframe,
+}
+
+impl Stage {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Stage::Base => "base",
+            Stage::Tcl => "tcl",
+            Stage::Hamlet => "hamlet",
+            Stage::Multiframe => "multiframe",
+        }
+    }
+
+    /// The memory mode the stage's checkpoint is served in. A TCL checkpoint has trained moment
+    /// tokens but an untrained memory module, so it serves as single-frame.
+    pub fn memory_mode(&self) -> MemoryMode {
+        match self {
+            Stage::Base | Stage::Tcl => MemoryMode::SingleFrame,
+            Stage::Hamlet => MemoryMode::Hamlet,
+            Stage::Multiframe => MemoryMode::MultiFrame,
+        }
+    }
+
+    /// Whether a sample carries T history frames.
+    fn uses_history(&self) -> bool {
+        matches!(self, Stage::Hamlet | Stage::Multiframe)
+    }
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Data(#[from] DataError),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error("model: {0}")]
+    Model(#[from] candle_core::Error),
+    #[error(transparent)]
+    Optim(#[from] OptimError),
+    #[error("{path}: {source}")]
+    Tokenizer { path: PathBuf, source: TokenizerError },
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{}: {message}", path.display())]
+    State { path: PathBuf, message: String },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl From<String> for TrainError {
+    fn from(message: String) -> Self {
+        TrainError::Invalid(message)
+    }
+}
+
+/// Flags of `hamlet train <stage>`. Options left unset take their value from
+/// `trainer_state.json` when resuming, and the documented default otherwise.
+#[derive(Debug, Clone, clap::Args)]
+pub struct TrainArgs {
+    /// LeRobot v2.1 dataset directories, comma-separated (one task each, or more).
+    #[arg(long, env = "HAMLET_TRAIN_DATA", value_delimiter = ',', required = true)]
+    pub data: Vec<PathBuf>,
+    /// Output checkpoint directory; also holds trainer_state.json and optimizer.safetensors.
+    #[arg(long, env = "HAMLET_TRAIN_OUT")]
+    pub out: PathBuf,
+    /// Checkpoint to start from (required for tcl, hamlet and multiframe).
+    #[arg(long, env = "HAMLET_TRAIN_INIT")]
+    pub init: Option<PathBuf>,
+    /// Model configuration of a base run without --init: `tiny` (hamlet-tiny) or a config.json.
+    #[arg(long, env = "HAMLET_TRAIN_CONFIG", default_value = "tiny")]
+    pub config: String,
+    /// Optimizer steps in total [default: 2000].
+    #[arg(long, env = "HAMLET_TRAIN_STEPS")]
+    pub steps: Option<u64>,
+    /// Samples (TCL: anchors) per step [default: 16].
+    #[arg(long, env = "HAMLET_TRAIN_BATCH")]
+    pub batch: Option<usize>,
+    /// Peak learning rate [default: 1e-4].
+    #[arg(long, env = "HAMLET_TRAIN_LR")]
+    pub lr: Option<f64>,
+    /// Seed of the initialisation, batch order, noise and augmentations [default: 0].
+    #[arg(long, env = "HAMLET_TRAIN_SEED")]
+    pub seed: Option<u64>,
+    /// AdamW weight decay [default: 1e-5].
+    #[arg(long, env = "HAMLET_TRAIN_WEIGHT_DECAY")]
+    pub weight_decay: Option<f64>,
+    /// Fraction of the steps spent warming the learning rate up [default: 0.05].
+    #[arg(long, env = "HAMLET_TRAIN_WARMUP_RATIO")]
+    pub warmup_ratio: Option<f64>,
+    /// Clip the global gradient norm to this (0: no clipping) [default: 1.0].
+    #[arg(long, env = "HAMLET_TRAIN_MAX_GRAD_NORM")]
+    pub max_grad_norm: Option<f64>,
+    /// T, steps of history (hamlet and multiframe) [default: the checkpoint's].
+    #[arg(long, env = "HAMLET_TRAIN_HISTORY")]
+    pub history: Option<usize>,
+    /// Write a checkpoint every N steps (0: only at the end).
+    #[arg(long, env = "HAMLET_TRAIN_CHECKPOINT_EVERY", default_value_t = 500)]
+    pub checkpoint_every: u64,
+    /// Stop with a checkpoint once this many steps are done, as if interrupted (continue with
+    /// --resume).
+    #[arg(long, env = "HAMLET_TRAIN_STOP_AT")]
+    pub stop_at: Option<u64>,
+    /// Continue the run saved in --out (starts afresh if there is none).
+    #[arg(long, env = "HAMLET_TRAIN_RESUME")]
+    pub resume: bool,
+    /// Compute threads (default: candle's, RAYON_NUM_THREADS or the core count).
+    #[arg(long, env = "HAMLET_TRAIN_THREADS")]
+    pub threads: Option<usize>,
+    /// No progress bar (it is also hidden when stderr is not a terminal).
+    #[arg(long, env = "HAMLET_TRAIN_NO_PROGRESS")]
+    pub no_progress: bool,
+}
+
+impl TrainArgs {
+    /// Defaults for everything but the data and the output directory.
+    pub fn new(data: Vec<PathBuf>, out: PathBuf) -> Self {
+        TrainArgs {
+            data,
+            out,
+            init: None,
+            config: "tiny".into(),
+            steps: None,
+            batch: None,
+            lr: None,
+            seed: None,
+            weight_decay: None,
+            warmup_ratio: None,
+            max_grad_norm: None,
+            history: None,
+            checkpoint_every: 500,
+            stop_at: None,
+            resume: false,
+            threads: None,
+            no_progress: false,
+        }
+    }
+}
+
+/// Hyper-parameters a run is fixed to; stored in `trainer_state.json` and checked on resume.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    pub stage: Stage,
+    pub total_steps: u64,
+    pub batch: usize,
+    pub lr: f64,
+    pub seed: u64,
+    pub warmup_ratio: f64,
+    pub max_grad_norm: f64,
+    pub adamw: AdamWConfig,
+    pub history_length: usize,
+    pub data: Vec<PathBuf>,
+    pub init: Option<PathBuf>,
+}
+
+/// One step of the loss history.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepLog {
+    pub step: u64,
+    pub loss: f64,
+    pub lr: f64,
+    pub grad_norm: f64,
+    /// Stage-specific numbers (TCL: `pos_sim`, `neg_sim`, `accuracy`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// `trainer_state.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainerState {
+    pub run: RunConfig,
+    /// Steps done (the next step to run).
+    pub step: u64,
+    pub log: Vec<StepLog>,
+}
+
+impl TrainerState {
+    pub fn load(dir: &Path) -> Result<Self, TrainError> {
+        let path = dir.join(TRAINER_STATE_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io { path: path.clone(), source })?;
+        serde_json::from_str(&text).map_err(|e| TrainError::State { path, message: format!("not a trainer state: {e}") })
+    }
+}
+
+/// What a finished (or stopped) run reports.
+#[derive(Debug, Clone)]
+pub struct TrainReport {
+    pub stage: Stage,
+    pub out: PathBuf,
+    /// Steps done in total, and in this process.
+    pub steps: u64,
+    pub steps_this_run: u64,
+    pub total_steps: u64,
+    pub seconds: f64,
+    /// Mean loss of the first and the last ten steps of the whole run.
+    pub first_loss: f64,
+    pub last_loss: f64,
+    pub trainable_parameters: usize,
+    /// Frames that went through the frozen backbone into the cache (hamlet, tcl).
+    pub cached_frames: usize,
+    /// Seconds of `seconds` spent filling that cache (a one-off cost per frame).
+    pub cache_seconds: f64,
+    pub memory_mode: MemoryMode,
+}
+
+impl TrainReport {
+    pub fn steps_per_second(&self) -> f64 {
+        if self.seconds > 0.0 { self.steps_this_run as f64 / self.seconds } else { 0.0 }
+    }
+
+    /// Steps per second leaving out the time spent filling the cache: the rate once every
+    /// frame is cached.
+    pub fn steady_steps_per_second(&self) -> f64 {
+        let busy = self.seconds - self.cache_seconds;
+        if busy > 0.0 { self.steps_this_run as f64 / busy } else { 0.0 }
+    }
+
+    pub fn summary(&self) -> String {
+        let cache = if self.cached_frames > 0 {
+            format!(
+                "; {} frames cached in {:.1} s ({:.2} steps/s without it)",
+                self.cached_frames,
+                self.cache_seconds,
+                self.steady_steps_per_second()
+            )
+        } else {
+            String::new()
+        };
+        format!(
+            "trained {} for {} of {} steps ({} this run, {:.2} steps/s, {:.0} s): loss {:.4} → {:.4}; {} trainable parameters{cache}; checkpoint {} ({})",
+            self.stage,
+            self.steps,
+            self.total_steps,
+            self.steps_this_run,
+            self.steps_per_second(),
+            self.seconds,
+            self.first_loss,
+            self.last_loss,
+            self.trainable_parameters,
+            self.out.display(),
+            self.memory_mode,
+        )
+    }
+}
+
+/// `hamlet train <stage>`: trains and prints a summary line.
+pub fn run(stage: Stage, args: TrainArgs) -> anyhow::Result<()> {
+    let report = train(stage, &args)?;
+    println!("{}", report.summary());
+    Ok(())
+}
+
+/// The trainer behind [`run`], for callers that want the report.
+pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> {
+    if let Some(n) = args.threads {
+        // candle's CPU kernels read this on every call, so setting it before the first one
+        // is enough.
+        std::env::set_var("RAYON_NUM_THREADS", n.max(1).to_string());
+    }
+    let out = &args.out;
+    let saved = out.join(TRAINER_STATE_FILE);
+    let resuming = args.resume && saved.exists();
+    if args.resume && !resuming {
+        tracing::info!("--resume: no {} in {}; starting a new run", TRAINER_STATE_FILE, out.display());
+    }
+    if !args.resume && saved.exists() {
+        return Err(TrainError::State {
+            path: saved,
+            message: "the output directory already holds a training run: pass --resume to continue it or choose another --out".into(),
+        });
+    }
+
+    let datasets: Vec<LeRobotDataset> = args.data.iter().map(LeRobotDataset::open).collect::<Result<_, _>>()?;
+    let (state, ckpt) = if resuming {
+        let state = TrainerState::load(out)?;
+        check_resume(stage, args, &state.run, &saved)?;
+        (state, Checkpoint::load(out)?)
+    } else {
+        let (run, ckpt) = fresh_run(stage, args, &datasets)?;
+        (TrainerState { run, step: 0, log: Vec::new() }, ckpt)
+    };
+    let run = state.run.clone();
+
+    let tokenizer_file = args.init.clone().filter(|_| !resuming).unwrap_or_else(|| out.clone()).join("tokenizer.json");
+    let (cfg, data, inputs) = prepare(stage, &ckpt, run.history_length, datasets, run.seed, &tokenizer_file)?;
+
+    let params = Params::new(&ckpt.tensors, |name| is_trainable(stage, name))?;
+    let mut model = StageModel::build(stage, &cfg, &params)?;
+    let mut opt = AdamW::new(params.trainable(), run.adamw)?;
+    if resuming {
+        opt.load(&out.join(OPTIMIZER_FILE))?;
+        if opt.step_count() != state.step {
+            return Err(TrainError::State {
+                path: out.join(OPTIMIZER_FILE),
+                message: format!("holds {} updates but {} says {} steps were done", opt.step_count(), TRAINER_STATE_FILE, state.step),
+            });
+        }
+    }
+    let schedule = LrSchedule::new(run.lr, run.warmup_ratio, run.total_steps);
+    let pool = match stage {
+        Stage::Tcl => data.tcl_anchors(),
+        _ => data.frames(),
+    };
+    if pool.is_empty() {
+        return Err(TrainError::Invalid(match stage {
+            Stage::Tcl => format!("no TCL anchors: every episode is shorter than {} frames + 1", data.config().negative_min_gap),
+            _ => "the datasets hold no frames".into(),
+        }));
+    }
+    let mut batcher = Batcher { pool, batch: run.batch, seed: run.seed, epoch: None };
+
+    let end = args.stop_at.map_or(run.total_steps, |s| s.min(run.total_steps)).max(state.step);
+    let progress = progress_bar(args.no_progress, run.total_steps, state.step, stage);
+    tracing::info!(
+        stage = stage.as_str(),
+        trainable = opt.parameter_count(),
+        frames = data.len(),
+        "training from step {} to {} of {}",
+        state.step,
+        end,
+        run.total_steps
+    );
+    let mut trainer = Trainer { stage, out: out.clone(), ckpt, cfg, params, state };
+    let started = Instant::now();
+    let first_step = trainer.state.step;
+    while trainer.state.step < end {
+        let step = trainer.state.step;
+        let frames = batcher.frames(step);
+        let step_loss = model.loss(&inputs, &data, &frames, step)?;
+        let loss_value = step_loss.loss.to_scalar::<f32>()? as f64;
+        if !loss_value.is_finite() {
+            return Err(TrainError::Invalid(format!("loss is {loss_value} at step {step}: lower --lr or check the data")));
+        }
+        let grads = step_loss.loss.backward()?;
+        let grad_norm = opt.grad_norm(&grads)?;
+        let lr = schedule.at(step);
+        opt.step(&grads, lr, clip_scale(grad_norm, run.max_grad_norm))?;
+        trainer.state.log.push(StepLog {
+            step,
+            loss: loss_value,
+            lr,
+            grad_norm,
+            metrics: step_loss.metrics.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+        });
+        trainer.state.step += 1;
+        progress.set_position(trainer.state.step);
+        progress.set_message(format!("loss {loss_value:.4} lr {lr:.2e}"));
+        let done = trainer.state.step;
+        if done < end && args.checkpoint_every > 0 && done % args.checkpoint_every == 0 {
+            trainer.save(&opt)?;
+        }
+    }
+    trainer.save(&opt)?;
+    progress.finish_and_clear();
+
+    let log = &trainer.state.log;
+    let mean = |xs: &[StepLog]| if xs.is_empty() { f64::NAN } else { xs.iter().map(|l| l.loss).sum::<f64>() / xs.len() as f64 };
+    let report = TrainReport {
+        stage,
+        out: out.clone(),
+        steps: trainer.state.step,
+        steps_this_run: trainer.state.step - first_step,
+        total_steps: run.total_steps,
+        seconds: started.elapsed().as_secs_f64(),
+        first_loss: mean(&log[..log.len().min(10)]),
+        last_loss: mean(&log[log.len().saturating_sub(10)..]),
+        trainable_parameters: opt.parameter_count(),
+        cached_frames: model.cached_frames(),
+        cache_seconds: model.cache_seconds(),
+        memory_mode: stage.memory_mode(),
+    };
+    tracing::info!("{}", report.summary());
+    Ok(report)
+}
+
+/// The stage's model config, the sampled datasets and the inputs every loss reads.
+fn prepare(
+    stage: Stage,
+    ckpt: &Checkpoint,
+    history_length: usize,
+    datasets: Vec<LeRobotDataset>,
+    seed: u64,
+    tokenizer_file: &Path,
+) -> Result<(PolicyConfig, MultiDataset, StageInputs), TrainError> {
+    let mut cfg = ckpt.config.clone();
+    cfg.hamlet.history_length = history_length;
+    cfg.memory_mode = stage.memory_mode();
+    cfg.validate().map_err(|m| TrainError::Invalid(format!("model config: {m}")))?;
+    let mut sample_cfg = SampleConfig::from_policy(&cfg);
+    if !stage.uses_history() {
+        sample_cfg.history_length = 1;
+    }
+    let data = MultiDataset::new(datasets, sample_cfg)?;
+    let mut tokens = HashMap::new();
+    for text in data.instructions() {
+        let ids = ckpt
+            .tokenizer
+            .encode(&text)
+            .map_err(|source| TrainError::Tokenizer { path: tokenizer_file.to_path_buf(), source })?;
+        tokens.insert(text, ids);
+    }
+    let inputs = StageInputs { cfg: cfg.clone(), tokens, stats: ckpt.stats.clone(), seed };
+    Ok((cfg, data, inputs))
+}
+
+/// The stage's loss of a checkpoint on fixed batches, nothing trained: steps `0..batches` of a
+/// run with `seed` (the same batches, noise, flow times and TCL triplets for any checkpoint,
+/// so two checkpoints compare on equal terms).
+#[derive(Debug, Clone)]
+pub struct EvalReport {
+    pub loss: f64,
+    /// Means of the stage's metrics (TCL: `pos_sim`, `neg_sim`, `accuracy`).
+    pub metrics: BTreeMap<String, f64>,
+}
+
+pub fn evaluate(
+    stage: Stage,
+    checkpoint: &Path,
+    data: &[PathBuf],
+    batches: u64,
+    batch: usize,
+    seed: u64,
+) -> Result<EvalReport, TrainError> {
+    let ckpt = Checkpoint::load(checkpoint)?;
+    let datasets: Vec<LeRobotDataset> = data.iter().map(LeRobotDataset::open).collect::<Result<_, _>>()?;
+    let history = ckpt.config.hamlet.history_length;
+    let (cfg, data, inputs) = prepare(stage, &ckpt, history, datasets, seed, &checkpoint.join("tokenizer.json"))?;
+    let params = Params::new(&ckpt.tensors, |_| false)?;
+    let mut model = StageModel::build(stage, &cfg, &params)?;
+    let pool = if stage == Stage::Tcl { data.tcl_anchors() } else { data.frames() };
+    if pool.is_empty() {
+        return Err(TrainError::Invalid("nothing to evaluate on: no frames (or TCL anchors)".into()));
+    }
+    let mut batcher = Batcher { pool, batch: batch.max(1), seed, epoch: None };
+    let (mut loss, mut metrics) = (0f64, BTreeMap::<String, f64>::new());
+    let n = batches.max(1);
+    for step in 0..n {
+        let out = model.loss(&inputs, &data, &batcher.frames(step), step)?;
+        loss += out.loss.to_scalar::<f32>()? as f64 / n as f64;
+        for (k, v) in out.metrics {
+            *metrics.entry(k.to_string()).or_default() += v / n as f64;
+        }
+    }
+    Ok(EvalReport { loss, metrics })
+}
+
+/// Hyper-parameters and starting checkpoint of a new run.
+fn fresh_run(stage: Stage, args: &TrainArgs, datasets: &[LeRobotDataset]) -> Result<(RunConfig, Checkpoint), TrainError> {
+    let seed = args.seed.unwrap_or(0);
+    let instructions = instructions_of(datasets);
+    let mut ckpt = match &args.init {
+        Some(dir) => Checkpoint::load(dir)?,
+        None if stage == Stage::Base => {
+            let mut cfg = load_config(&args.config)?;
+            cfg.embodiment.instructions = instructions.clone();
+            Checkpoint::random_init(&cfg, seed)?
+        }
+        None => {
+            return Err(TrainError::Invalid(format!(
+                "the {stage} stage starts from a trained checkpoint: pass --init DIR (a base{} checkpoint)",
+                if stage == Stage::Hamlet { " or tcl" } else { "" }
+            )))
+        }
+    };
+    // The instructions the checkpoint was trained on, reported in its metadata.
+    for text in &instructions {
+        if !ckpt.config.embodiment.instructions.contains(text) {
+            ckpt.config.embodiment.instructions.push(text.clone());
+        }
+    }
+    if stage == Stage::Base {
+        // Stage 0 defines the normalization every later stage inherits.
+        ckpt.stats = crate::data::compute_stats(datasets)?;
+    }
+    fill_missing_tensors(&mut ckpt, stage, seed)?;
+    let history_length = match (stage.uses_history(), args.history) {
+        (true, Some(t)) => t,
+        _ => ckpt.config.hamlet.history_length,
+    };
+    let run = RunConfig {
+        stage,
+        total_steps: args.steps.unwrap_or(2000),
+        batch: args.batch.unwrap_or(16).max(1),
+        lr: args.lr.unwrap_or(1e-4),
+        seed,
+        warmup_ratio: args.warmup_ratio.unwrap_or(0.05),
+        max_grad_norm: args.max_grad_norm.unwrap_or(1.0),
+        adamw: AdamWConfig { weight_decay: args.weight_decay.unwrap_or(1e-5), ..AdamWConfig::default() },
+        history_length,
+        data: args.data.clone(),
+        init: args.init.clone(),
+    };
+    Ok((run, ckpt))
+}
+
+/// Every instruction of the datasets, in order of first appearance.
+fn instructions_of(datasets: &[LeRobotDataset]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for t in datasets.iter().flat_map(|d| d.tasks().values()) {
+        if !out.contains(t) {
+            out.push(t.clone());
+        }
+    }
+    out
+}
+
+fn load_config(spec: &str) -> Result<PolicyConfig, TrainError> {
+    if spec == "tiny" {
+        return Ok(PolicyConfig::tiny());
+    }
+    let path = PathBuf::from(spec);
+    let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io { path: path.clone(), source })?;
+    serde_json::from_str(&text).map_err(|e| TrainError::State { path, message: format!("not a policy config (config.json): {e}") })
+}
+
+/// A stage may need tensors its init checkpoint lacks (a trimmed single-frame checkpoint without
+/// the memory module, or without the TCL projector): they start from the model's own init.
+fn fill_missing_tensors(ckpt: &mut Checkpoint, stage: Stage, seed: u64) -> Result<(), TrainError> {
+    let cfg = ckpt.config.clone();
+    let d = cfg.feature_dim();
+    let needs = |prefix: &str| !ckpt.tensors.keys().any(|k| k.starts_with(prefix));
+    let (memory, projector) = (
+        stage == Stage::Hamlet && needs("memory_transformer."),
+        stage == Stage::Tcl && needs("action_head.moment_to_repr."),
+    );
+    if !memory && !projector {
+        return Ok(());
+    }
+    let made = init_tensors(seed, |vb| {
+        if memory {
+            MemoryModule::new(&cfg.hamlet.memory, d, vb.pp("memory_transformer"))?;
+        }
+        if projector {
+            MomentProjector::new(d, vb.pp("action_head").pp("moment_to_repr"))?;
+        }
+        Ok(())
+    })?;
+    tracing::info!("initialised {} tensors missing from the init checkpoint", made.len());
+    ckpt.tensors.extend(made);
+    Ok(())
+}
+
+/// On resume, flags given explicitly must agree with the saved run.
+fn check_resume(stage: Stage, args: &TrainArgs, run: &RunConfig, path: &Path) -> Result<(), TrainError> {
+    let mut conflicts = Vec::new();
+    if stage != run.stage {
+        conflicts.push(format!("stage {stage} (saved: {})", run.stage));
+    }
+    let mut check = |name: &str, given: Option<String>, saved: String| {
+        if let Some(g) = given {
+            if g != saved {
+                conflicts.push(format!("--{name} {g} (saved: {saved})"));
+            }
+        }
+    };
+    check("steps", args.steps.map(|v| v.to_string()), run.total_steps.to_string());
+    check("batch", args.batch.map(|v| v.max(1).to_string()), run.batch.to_string());
+    check("lr", args.lr.map(|v| v.to_string()), run.lr.to_string());
+    check("seed", args.seed.map(|v| v.to_string()), run.seed.to_string());
+    check("weight-decay", args.weight_decay.map(|v| v.to_string()), run.adamw.weight_decay.to_string());
+    check("warmup-ratio", args.warmup_ratio.map(|v| v.to_string()), run.warmup_ratio.to_string());
+    check("max-grad-norm", args.max_grad_norm.map(|v| v.to_string()), run.max_grad_norm.to_string());
+    if stage.uses_history() {
+        check("history", args.history.map(|v| v.to_string()), run.history_length.to_string());
+    }
+    if args.data != run.data {
+        tracing::warn!("resuming with --data {:?} where the run was started with {:?}: batches will differ", args.data, run.data);
+    }
+    if conflicts.is_empty() {
+        Ok(())
+    } else {
+        Err(TrainError::State {
+            path: path.to_path_buf(),
+            message: format!("cannot resume with different settings: {}", conflicts.join(", ")),
+        })
+    }
+}
+
+/// Step → batch: epoch e = step / batches-per-epoch is [`MultiDataset::epoch_batches`]'s order
+/// for (seed, e); the last batch of an epoch may be shorter.
+struct Batcher {
+    pool: Vec<FrameRef>,
+    batch: usize,
+    seed: u64,
+    epoch: Option<(u64, Vec<Vec<FrameRef>>)>,
+}
+
+impl Batcher {
+    fn frames(&mut self, step: u64) -> Vec<FrameRef> {
+        let per_epoch = self.pool.len().div_ceil(self.batch) as u64;
+        let (epoch, index) = (step / per_epoch, (step % per_epoch) as usize);
+        if self.epoch.as_ref().map(|(e, _)| *e) != Some(epoch) {
+            let order = MultiDataset::shuffled(&self.pool, self.seed, epoch);
+            self.epoch = Some((epoch, order.chunks(self.batch).map(<[FrameRef]>::to_vec).collect()));
+        }
+        self.epoch.as_ref().and_then(|(_, b)| b.get(index).cloned()).unwrap_or_default()
+    }
+}
+
+/// What a checkpoint writes.
+struct Trainer {
+    stage: Stage,
+    out: PathBuf,
+    /// The starting checkpoint; its tensors are replaced by the trained ones at each save.
+    ckpt: Checkpoint,
+    cfg: PolicyConfig,
+    params: Params,
+    state: TrainerState,
+}
+
+impl Trainer {
+    /// Writes the checkpoint directory, the optimizer state and (last) the trainer state. Each
+    /// file goes to a staging directory first and is then renamed into place, so a crash while
+    /// writing never leaves a half-written file under its real name.
+    fn save(&mut self, opt: &AdamW) -> Result<(), TrainError> {
+        let staging = self.out.join(".saving");
+        let io = |path: &Path| {
+            let path = path.to_path_buf();
+            move |source| TrainError::Io { path, source }
+        };
+        std::fs::create_dir_all(&staging).map_err(io(&staging))?;
+        let mut ckpt = self.ckpt.clone();
+        ckpt.config = self.cfg.clone();
+        ckpt.tensors = self.params.snapshot()?;
+        ckpt.save(&staging)?;
+        opt.save(&staging.join(OPTIMIZER_FILE))?;
+        let state_json = serde_json::to_string_pretty(&self.state)
+            .map_err(|e| TrainError::State { path: staging.join(TRAINER_STATE_FILE), message: e.to_string() })?;
+        std::fs::write(staging.join(TRAINER_STATE_FILE), state_json + "\n").map_err(io(&staging.join(TRAINER_STATE_FILE)))?;
+        use crate::model::checkpoint::{CONFIG_FILE, STATS_FILE, TOKENIZER_FILE, WEIGHTS_FILE};
+        for name in [CONFIG_FILE, WEIGHTS_FILE, TOKENIZER_FILE, STATS_FILE, OPTIMIZER_FILE, TRAINER_STATE_FILE] {
+            let dst = self.out.join(name);
+            std::fs::rename(staging.join(name), &dst).map_err(io(&dst))?;
+        }
+        std::fs::remove_dir(&staging).map_err(io(&staging))?;
+        tracing::debug!(stage = self.stage.as_str(), step = self.state.step, "checkpoint written to {}", self.out.display());
+        Ok(())
+    }
+}
+
+fn progress_bar(hidden: bool, total: u64, position: u64, stage: Stage) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(total), if hidden { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() });
+    if let Ok(style) = ProgressStyle::with_template(
+        "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg} ({per_sec}, ETA {eta_precise})",
+    ) {
+        bar.set_style(style);
+    }
+    bar.set_prefix(format!("train {stage}"));
+    bar.set_position(position);
+    bar.reset_eta();
+    bar
+}

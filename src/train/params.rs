@@ -1,0 +1,133 @@
+//! A checkpoint's tensors split into what a stage trains and what it freezes.
+//!
+//! Trainable tensors become [`Var`]s, frozen ones stay plain tensors, and the model is built
+//! over a VarBuilder that hands out exactly these tensors. Candle records the autograd graph only
+//! for operations that touch a variable, so a frozen backbone costs a forward pass and nothing
+//! else, and "frozen" is a property of the data, not a promise of the optimizer: a frozen tensor
+//! has no gradient and cannot change.
+
+use std::collections::{BTreeMap, HashMap};
+
+use candle_core::{DType, Device, Shape, Tensor, Var};
+use candle_nn::{Init, VarBuilder};
+
+/// Every tensor of the model under training, by checkpoint name.
+pub struct Params {
+    trainable: BTreeMap<String, Var>,
+    frozen: HashMap<String, Tensor>,
+}
+
+impl Params {
+    /// Copies `tensors`, making those whose name `trainable` accepts into variables.
+    pub fn new(tensors: &HashMap<String, Tensor>, trainable: impl Fn(&str) -> bool) -> candle_core::Result<Self> {
+        let mut t = BTreeMap::new();
+        let mut frozen = HashMap::new();
+        for (name, tensor) in tensors {
+            if trainable(name) {
+                // `Var::from_tensor` copies the storage: updates never reach the caller's map.
+                t.insert(name.clone(), Var::from_tensor(&tensor.to_dtype(DType::F32)?.contiguous()?)?);
+            } else {
+                frozen.insert(name.clone(), tensor.to_dtype(DType::F32)?.detach());
+            }
+        }
+        Ok(Params { trainable: t, frozen })
+    }
+
+    /// Trainable variables sorted by name.
+    pub fn trainable(&self) -> Vec<(String, Var)> {
+        self.trainable.iter().map(|(n, v)| (n.clone(), v.clone())).collect()
+    }
+
+    pub fn trainable_names(&self) -> Vec<String> {
+        self.trainable.keys().cloned().collect()
+    }
+
+    pub fn frozen_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = self.frozen.keys().cloned().collect();
+        names.sort();
+        names
+    }
+
+    /// A VarBuilder over these tensors: a request must name a stored tensor of exactly the
+    /// requested shape; variables come back as themselves, so gradients reach them.
+    pub fn var_builder(&self) -> VarBuilder<'static> {
+        let mut all: HashMap<String, Tensor> = self.frozen.clone();
+        for (name, var) in &self.trainable {
+            all.insert(name.clone(), var.as_tensor().clone());
+        }
+        VarBuilder::from_backend(Box::new(Exact { tensors: all }), DType::F32, Device::Cpu)
+    }
+
+    /// Detached copies of every tensor, for a checkpoint: later updates do not reach them.
+    pub fn snapshot(&self) -> candle_core::Result<HashMap<String, Tensor>> {
+        let mut out = HashMap::with_capacity(self.frozen.len() + self.trainable.len());
+        for (name, t) in &self.frozen {
+            out.insert(name.clone(), t.clone());
+        }
+        for (name, var) in &self.trainable {
+            out.insert(name.clone(), var.as_tensor().detach().copy()?);
+        }
+        Ok(out)
+    }
+}
+
+struct Exact {
+    tensors: HashMap<String, Tensor>,
+}
+
+impl candle_nn::var_builder::SimpleBackend for Exact {
+    fn get(&self, s: Shape, name: &str, _h: Init, dtype: DType, _dev: &Device) -> candle_core::Result<Tensor> {
+        let t = self.tensors.get(name).ok_or_else(|| {
+            candle_core::Error::Msg(format!("the model under training has no tensor `{name}` (expected shape {:?})", s.dims()))
+        })?;
+        if t.shape() != &s {
+            candle_core::bail!("tensor `{name}` has shape {:?}; the model expects {:?}", t.dims(), s.dims());
+        }
+        if t.dtype() != dtype {
+            candle_core::bail!("tensor `{name}` is {:?}; the trainer builds the model in {dtype:?}", t.dtype());
+        }
+        Ok(t.clone())
+    }
+
+    fn get_unchecked(&self, name: &str, _dtype: DType, _dev: &Device) -> candle_core::Result<Tensor> {
+        self.tensors
+            .get(name)
+            .cloned()
+            .ok_or_else(|| candle_core::Error::Msg(format!("the model under training has no tensor `{name}`")))
+    }
+
+    fn contains_tensor(&self, name: &str) -> bool {
+        self.tensors.contains_key(name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn variables_reach_the_model_and_frozen_tensors_get_no_gradient() -> candle_core::Result<()> {
+        let dev = Device::Cpu;
+        let mut tensors = HashMap::new();
+        tensors.insert("a.weight".to_string(), Tensor::new(&[[1.0f32, 2.0]], &dev)?);
+        tensors.insert("b.weight".to_string(), Tensor::new(&[[3.0f32, 4.0]], &dev)?);
+        let params = Params::new(&tensors, |n| n.starts_with("a."))?;
+        assert_eq!(params.trainable_names(), vec!["a.weight"]);
+        assert_eq!(params.frozen_names(), vec!["b.weight"]);
+        let vb = params.var_builder();
+        let a = vb.get((1, 2), "a.weight")?;
+        let b = vb.get((1, 2), "b.weight")?;
+        let grads = (a * &b)?.sum_all()?.backward()?;
+        let (_, var) = &params.trainable()[0];
+        assert!(grads.get(var.as_tensor()).is_some());
+        assert!(grads.get(&b).is_none());
+        // Snapshots are copies; the caller's tensors are never aliased.
+        let snap = params.snapshot()?;
+        var.set(&Tensor::new(&[[9.0f32, 9.0]], &dev)?)?;
+        assert_eq!(snap["a.weight"].to_vec2::<f32>()?, vec![vec![1.0, 2.0]]);
+        assert_eq!(tensors["a.weight"].to_vec2::<f32>()?, vec![vec![1.0, 2.0]]);
+        let err = vb.get((2, 2), "a.weight").unwrap_err().to_string();
+        assert!(err.contains("a.weight") && err.contains("[2, 2]"), "{err}");
+        Ok(())
+    }
+}
