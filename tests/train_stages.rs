@@ -1,0 +1,328 @@
+//! The training stages end to end on tiny generated datasets (`lerobot::synthetic_episode`) and a
+//! reduced hamlet-tiny configuration: each stage lowers its loss, frozen tensors stay bit-exact,
+//! `--resume` reproduces an uninterrupted run bit for bit, and the result serves through
+//! `Policy::load`.
+//!
+//! `measure_steps_per_second` (ignored) times every stage on hamlet-tiny at batch 16:
+//! `cargo test --release --test train_stages -- --ignored --nocapture`.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use candle_core::Tensor;
+use hamlet::data::lerobot::{synthetic_episode, writer::write_dataset};
+use hamlet::data::LeRobotDataset;
+use hamlet::model::checkpoint::Checkpoint;
+use hamlet::model::config::{ActionHeadConfig, LanguageConfig, PolicyConfig, VisionConfig};
+use hamlet::model::policy::{Policy, Rgb8Image, StepInput};
+use hamlet::model::MemoryMode;
+use hamlet::train::stages::is_trainable;
+use hamlet::train::{evaluate, train, Stage, TrainArgs, TrainerState};
+
+/// Two datasets, one task each, with instructions of different token counts (so batches run
+/// in groups): 2 × 24 and 1 × 28 frames.
+fn datasets(root: &Path) -> Vec<PathBuf> {
+    let a = root.join("pick");
+    let b = root.join("swap");
+    let eps_a: Vec<_> = (0..2).map(|i| synthetic_episode("pick the cube", 24, i as f32)).collect();
+    write_dataset(&a, 10.0, &eps_a).expect("write dataset a");
+    write_dataset(&b, 10.0, &[synthetic_episode("swap the two cubes", 28, 5.0)]).expect("write dataset b");
+    vec![a, b]
+}
+
+/// hamlet-tiny's structure at a size that trains in seconds: 32² input (4 patches per view),
+/// d = 64, one layer per part, horizon 4 (so history stride and TCL gap are 4), T = 3.
+fn small_config() -> PolicyConfig {
+    let mut cfg = PolicyConfig::tiny();
+    cfg.vision = VisionConfig { image_size: 32, patch_size: 16, hidden_size: 32, num_layers: 1, num_heads: 2, intermediate_size: 64, layer_norm_eps: 1e-6 };
+    cfg.language = LanguageConfig {
+        vocab_size: 32,
+        hidden_size: 64,
+        num_layers: 1,
+        num_heads: 4,
+        num_kv_heads: 2,
+        head_dim: 16,
+        intermediate_size: 128,
+        rms_norm_eps: 1e-6,
+        rope_theta: 10_000.0,
+    };
+    cfg.hamlet.history_length = 3;
+    cfg.hamlet.memory.num_layers = 1;
+    cfg.hamlet.memory.ffn_dim = 128;
+    cfg.action_head = ActionHeadConfig {
+        action_horizon: 4,
+        input_embedding_dim: 64,
+        hidden_size: 64,
+        future_tokens: 2,
+        dit_layers: 2,
+        dit_heads: 4,
+        dit_head_dim: 16,
+        dit_output_dim: 64,
+        timestep_channels: 32,
+        max_seq_len: 8,
+        ..cfg.action_head
+    };
+    cfg.embodiment.instructions = vec!["pick the cube".into(), "swap the two cubes".into()];
+    cfg
+}
+
+/// A random-init checkpoint of `small_config` with the data's statistics, standing in for a
+/// trained base checkpoint as the --init of later stages.
+fn init_checkpoint(dir: &Path, data: &[PathBuf]) -> PathBuf {
+    let mut ckpt = Checkpoint::random_init(&small_config(), 11).expect("random init");
+    let ds: Vec<LeRobotDataset> = data.iter().map(|d| LeRobotDataset::open(d).expect("open")).collect();
+    ckpt.stats = hamlet::data::compute_stats(&ds).expect("stats");
+    let out = dir.join("init");
+    ckpt.save(&out).expect("save init");
+    out
+}
+
+fn args(data: &[PathBuf], out: PathBuf, steps: u64, batch: usize, lr: f64) -> TrainArgs {
+    let mut a = TrainArgs::new(data.to_vec(), out);
+    a.steps = Some(steps);
+    a.batch = Some(batch);
+    a.lr = Some(lr);
+    a.seed = Some(3);
+    a.no_progress = true;
+    a
+}
+
+fn bits(t: &Tensor) -> Vec<u32> {
+    t.flatten_all().and_then(|t| t.to_vec1::<f32>()).expect("f32 tensor").into_iter().map(f32::to_bits).collect()
+}
+
+fn tensors(dir: &Path) -> HashMap<String, Tensor> {
+    Checkpoint::load(dir).expect("load checkpoint").tensors
+}
+
+/// Every tensor the stage freezes is bit-exact, and the trainable ones moved.
+fn assert_frozen(stage: Stage, before: &HashMap<String, Tensor>, after: &HashMap<String, Tensor>) {
+    let (mut frozen, mut moved) = (0, 0);
+    for (name, t) in before {
+        let u = after.get(name).unwrap_or_else(|| panic!("{name} lost"));
+        if is_trainable(stage, name) {
+            moved += usize::from(bits(t) != bits(u));
+        } else {
+            assert_eq!(bits(t), bits(u), "{stage}: frozen tensor {name} changed");
+            frozen += 1;
+        }
+    }
+    assert!(frozen > 0 && moved > 0, "{stage}: {frozen} frozen, {moved} trained tensors moved");
+}
+
+/// Loads the checkpoint as served and steps one episode twice.
+fn serve_two_steps(dir: &Path, mode: MemoryMode) {
+    let policy = Policy::load(dir, None).expect("Policy::load of the trained checkpoint");
+    assert_eq!(policy.memory_mode(), mode);
+    let mut memory = vec![policy.new_memory()];
+    let tokens = policy.tokenize("pick the cube").expect("tokenize");
+    for step in 0..2u64 {
+        let images = policy
+            .config()
+            .embodiment
+            .cameras
+            .iter()
+            .map(|c| Rgb8Image { height: c.height, width: c.width, data: vec![(step * 40) as u8; (c.height * c.width * 3) as usize] })
+            .collect();
+        let input = StepInput { images, state: vec![1.0, 0.0, 0.0, 0.0], tokens: tokens.clone(), noise_seed: step };
+        let out = policy.step(&[input], &mut memory).expect("step");
+        let k = policy.config().action_head.action_horizon;
+        assert_eq!(out[0].actions.len(), k * 4);
+        assert!(out[0].actions.iter().all(|a| a.is_finite()));
+    }
+}
+
+#[test]
+fn base_lowers_the_flow_matching_loss_and_serves_single_frame() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let config = tmp.path().join("config.json");
+    std::fs::write(&config, serde_json::to_string(&small_config()).expect("json")).expect("write config");
+    let out = tmp.path().join("base");
+    let mut a = args(&data, out.clone(), 40, 8, 1e-3);
+    a.config = config.display().to_string();
+    a.checkpoint_every = 0;
+    let report = train(Stage::Base, &a).expect("train base");
+    assert_eq!((report.steps, report.memory_mode), (40, MemoryMode::SingleFrame));
+    eprintln!("{}", report.summary());
+
+    // The same fixed batches, noise and times before and after.
+    let init = tmp.path().join("init");
+    let mut start = Checkpoint::random_init(&small_config(), 3).expect("init");
+    start.stats = Checkpoint::load(&out).expect("load").stats;
+    start.save(&init).expect("save");
+    let before = evaluate(Stage::Base, &init, &data, 4, 8, 99).expect("eval init").loss;
+    let after = evaluate(Stage::Base, &out, &data, 4, 8, 99).expect("eval trained").loss;
+    eprintln!("base: eval loss {before:.4} → {after:.4}");
+    assert!(after < 0.8 * before, "base loss {before} → {after}");
+    // The random init is the seed's, so the trained weights started from `start`'s.
+    let state = TrainerState::load(&out).expect("state");
+    assert_eq!(state.log.len(), 40);
+    assert_eq!(state.run.stage, Stage::Base);
+    serve_two_steps(&out, MemoryMode::SingleFrame);
+}
+
+#[test]
+fn hamlet_trains_memory_and_head_only_and_serves_with_memory() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let out = tmp.path().join("hamlet");
+    let mut a = args(&data, out.clone(), 30, 8, 1e-3);
+    a.init = Some(init.clone());
+    let report = train(Stage::Hamlet, &a).expect("train hamlet");
+    eprintln!("{}", report.summary());
+    // Every frame through the frozen backbone exactly once: 24 + 24 + 28.
+    assert_eq!(report.cached_frames, 76);
+    assert_eq!(report.memory_mode, MemoryMode::Hamlet);
+    assert_frozen(Stage::Hamlet, &tensors(&init), &tensors(&out));
+    let before = evaluate(Stage::Hamlet, &init, &data, 4, 8, 99).expect("eval init").loss;
+    let after = evaluate(Stage::Hamlet, &out, &data, 4, 8, 99).expect("eval trained").loss;
+    eprintln!("hamlet: eval loss {before:.4} → {after:.4}");
+    assert!(after < 0.8 * before, "hamlet loss {before} → {after}");
+    serve_two_steps(&out, MemoryMode::Hamlet);
+}
+
+#[test]
+fn tcl_separates_positives_from_negatives_with_the_backbone_frozen() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let out = tmp.path().join("tcl");
+    let mut a = args(&data, out.clone(), 30, 8, 3e-3);
+    a.init = Some(init.clone());
+    let report = train(Stage::Tcl, &a).expect("train tcl");
+    eprintln!("{}", report.summary());
+    assert_frozen(Stage::Tcl, &tensors(&init), &tensors(&out));
+    let before = evaluate(Stage::Tcl, &init, &data, 4, 8, 99).expect("eval init");
+    let after = evaluate(Stage::Tcl, &out, &data, 4, 8, 99).expect("eval trained");
+    eprintln!("tcl: before {before:?}\ntcl: after {after:?}");
+    assert!(after.loss < before.loss, "tcl loss {} → {}", before.loss, after.loss);
+    let (pos, neg) = (after.metrics["pos_sim"], after.metrics["neg_sim"]);
+    assert!(pos > neg, "positive similarity {pos} must exceed negative {neg}");
+    let margin = |m: &std::collections::BTreeMap<String, f64>| m["pos_sim"] - m["neg_sim"];
+    assert!(margin(&after.metrics) > margin(&before.metrics));
+    // A TCL checkpoint serves single-frame (its memory module is untrained).
+    serve_two_steps(&out, MemoryMode::SingleFrame);
+}
+
+#[test]
+fn resume_continues_bit_for_bit() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    // hamlet (frame cache, whose resumed copy starts empty) and tcl (cache + augmentations).
+    for stage in [Stage::Hamlet, Stage::Tcl] {
+        let straight = tmp.path().join(format!("{stage}-straight"));
+        let split = tmp.path().join(format!("{stage}-split"));
+        let mut a = args(&data, straight.clone(), 8, 6, 1e-3);
+        a.init = Some(init.clone());
+        train(stage, &a).expect("uninterrupted run");
+
+        let mut first = a.clone();
+        first.out = split.clone();
+        first.stop_at = Some(4);
+        let r = train(stage, &first).expect("first half");
+        assert_eq!(r.steps, 4);
+        assert_eq!(TrainerState::load(&split).expect("state").step, 4);
+
+        let mut second = a.clone();
+        second.out = split.clone();
+        second.resume = true;
+        second.init = None;
+        let r = train(stage, &second).expect("resumed half");
+        assert_eq!((r.steps, r.steps_this_run), (8, 4));
+
+        let (x, y) = (tensors(&straight), tensors(&split));
+        assert_eq!(x.len(), y.len());
+        for (name, t) in &x {
+            assert_eq!(bits(t), bits(&y[name]), "{stage}: {name} differs after resume");
+        }
+        let (sx, sy) = (TrainerState::load(&straight).expect("state"), TrainerState::load(&split).expect("state"));
+        assert_eq!(sx.log, sy.log, "{stage}: loss histories differ");
+        let ox = candle_core::safetensors::load(straight.join("optimizer.safetensors"), &candle_core::Device::Cpu).expect("opt");
+        let oy = candle_core::safetensors::load(split.join("optimizer.safetensors"), &candle_core::Device::Cpu).expect("opt");
+        for (name, t) in &ox {
+            if t.dtype() == candle_core::DType::F32 {
+                assert_eq!(bits(t), bits(&oy[name]), "{stage}: optimizer {name} differs");
+            }
+        }
+    }
+}
+
+#[test]
+fn multiframe_trains_and_serves_multi_frame() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let out = tmp.path().join("multi");
+    let mut a = args(&data, out.clone(), 3, 4, 1e-3);
+    a.init = Some(init.clone());
+    a.history = Some(2);
+    let report = train(Stage::Multiframe, &a).expect("train multiframe");
+    assert_eq!(report.memory_mode, MemoryMode::MultiFrame);
+    let ckpt = Checkpoint::load(&out).expect("load");
+    assert_eq!(ckpt.config.hamlet.history_length, 2);
+    assert_frozen(Stage::Multiframe, &tensors(&init), &ckpt.tensors);
+    serve_two_steps(&out, MemoryMode::MultiFrame);
+}
+
+#[test]
+fn mistakes_are_named() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let out = tmp.path().join("run");
+    let err = train(Stage::Tcl, &args(&data, out.clone(), 2, 4, 1e-3)).unwrap_err().to_string();
+    assert!(err.contains("--init"), "{err}");
+
+    let mut a = args(&data, out.clone(), 2, 4, 1e-3);
+    a.init = Some(init);
+    a.stop_at = Some(1);
+    train(Stage::Hamlet, &a).expect("one step");
+    let err = train(Stage::Hamlet, &a).unwrap_err().to_string();
+    assert!(err.contains("--resume") && err.contains("trainer_state.json"), "{err}");
+    let mut b = a.clone();
+    b.resume = true;
+    b.lr = Some(5e-4);
+    let err = train(Stage::Hamlet, &b).unwrap_err().to_string();
+    assert!(err.contains("--lr 0.0005") && err.contains("saved: 0.001"), "{err}");
+    let mut c = a.clone();
+    c.resume = true;
+    let err = train(Stage::Base, &c).unwrap_err().to_string();
+    assert!(err.contains("stage base (saved: hamlet)"), "{err}");
+
+    // An instruction outside a checkpoint's closed vocabulary names the tokenizer file.
+    let odd = tmp.path().join("odd");
+    write_dataset(&odd, 10.0, &[synthetic_episode("juggle the spheres", 20, 0.0)]).expect("write");
+    let mut d = args(&[odd], tmp.path().join("odd-run"), 2, 4, 1e-3);
+    d.init = a.init.clone();
+    let err = train(Stage::Hamlet, &d).unwrap_err().to_string();
+    assert!(err.contains("tokenizer.json") && err.contains("juggle"), "{err}");
+}
+
+/// Steps per second of every stage on hamlet-tiny at batch 16 (printed, not asserted).
+#[test]
+#[ignore = "timing run: cargo test --release --test train_stages -- --ignored --nocapture"]
+fn measure_steps_per_second() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let root = tmp.path();
+    // 4 episodes of 100 frames: 400 frames, in the range of one simulator task's demonstrations.
+    let dir = root.join("pick");
+    let eps: Vec<_> = (0..4).map(|i| synthetic_episode(hamlet::model::config::SIM_INSTRUCTIONS[0], 100, i as f32)).collect();
+    write_dataset(&dir, 10.0, &eps).expect("write");
+    let data = vec![dir];
+    let steps: u64 = std::env::var("HAMLET_MEASURE_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
+    let base = root.join("base");
+    let mut a = args(&data, base.clone(), steps, 16, 1e-4);
+    a.checkpoint_every = 0;
+    let r = train(Stage::Base, &a).expect("base");
+    println!("hamlet-tiny batch 16 | {}", r.summary());
+    for stage in [Stage::Tcl, Stage::Hamlet, Stage::Multiframe] {
+        let mut a = args(&data, root.join(stage.as_str()), steps, 16, 1e-4);
+        a.init = Some(base.clone());
+        a.checkpoint_every = 0;
+        let r = train(stage, &a).expect("stage");
+        println!("hamlet-tiny batch 16 | {}", r.summary());
+    }
+}
