@@ -1,4 +1,4 @@
-//! The `hamlet` command line: `serve`, `model init|info|check-parity`, and the rest.
+//! The `hamlet` command line: `serve`, `model init|info|check-parity`, `train`, `bench`.
 //!
 //! Every flag has a `long` name and an environment variable, and every default works with no
 //! flags at all. Errors reach the user through `anyhow` here, at the binary's edge only.
@@ -27,6 +27,16 @@ pub enum Command {
     /// Make, inspect and verify checkpoints.
     #[command(subcommand)]
     Model(ModelCommand),
+    /// Train a stage (base, tcl, hamlet, multiframe) on LeRobot v2.1 datasets.
+    Train {
+        #[arg(value_enum)]
+        stage: crate::train::Stage,
+        #[command(flatten)]
+        args: crate::train::TrainArgs,
+    },
+    /// Benchmarks: the paper's efficiency table, and the time of one policy step.
+    #[command(subcommand)]
+    Bench(crate::bench::BenchCommand),
 }
 
 #[derive(Debug, Subcommand)]
@@ -80,6 +90,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Model(ModelCommand::Init(args)) => model_init(args),
         Command::Model(ModelCommand::Info(args)) => model_info(args),
         Command::Model(ModelCommand::CheckParity(args)) => model_check_parity(args),
+        Command::Train { stage, args } => crate::train::run(stage, args),
+        Command::Bench(cmd) => crate::bench::run(cmd),
     }
 }
 

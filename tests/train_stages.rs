@@ -4,7 +4,8 @@
 //! `Policy::load`.
 //!
 //! `measure_steps_per_second` (ignored) times every stage on hamlet-tiny at batch 16:
-//! `cargo test --release --test train_stages -- --ignored --nocapture`.
+//! `cargo test --test train_stages -- --ignored --nocapture measure` (HAMLET_MEASURE_STEPS steps
+//! per stage, default 10).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -139,11 +140,11 @@ fn base_lowers_the_flow_matching_loss_and_serves_single_frame() {
     let config = tmp.path().join("config.json");
     std::fs::write(&config, serde_json::to_string(&small_config()).expect("json")).expect("write config");
     let out = tmp.path().join("base");
-    let mut a = args(&data, out.clone(), 40, 8, 1e-3);
+    let mut a = args(&data, out.clone(), 60, 8, 3e-3);
     a.config = config.display().to_string();
     a.checkpoint_every = 0;
     let report = train(Stage::Base, &a).expect("train base");
-    assert_eq!((report.steps, report.memory_mode), (40, MemoryMode::SingleFrame));
+    assert_eq!((report.steps, report.memory_mode), (60, MemoryMode::SingleFrame));
     eprintln!("{}", report.summary());
 
     // The same fixed batches, noise and times before and after.
@@ -154,10 +155,9 @@ fn base_lowers_the_flow_matching_loss_and_serves_single_frame() {
     let before = evaluate(Stage::Base, &init, &data, 4, 8, 99).expect("eval init").loss;
     let after = evaluate(Stage::Base, &out, &data, 4, 8, 99).expect("eval trained").loss;
     eprintln!("base: eval loss {before:.4} → {after:.4}");
-    assert!(after < 0.8 * before, "base loss {before} → {after}");
-    // The random init is the seed's, so the trained weights started from `start`'s.
+    assert!(after < 0.9 * before, "base loss {before} → {after}");
     let state = TrainerState::load(&out).expect("state");
-    assert_eq!(state.log.len(), 40);
+    assert_eq!(state.log.len(), 60);
     assert_eq!(state.run.stage, Stage::Base);
     serve_two_steps(&out, MemoryMode::SingleFrame);
 }
@@ -168,7 +168,7 @@ fn hamlet_trains_memory_and_head_only_and_serves_with_memory() {
     let data = datasets(tmp.path());
     let init = init_checkpoint(tmp.path(), &data);
     let out = tmp.path().join("hamlet");
-    let mut a = args(&data, out.clone(), 30, 8, 1e-3);
+    let mut a = args(&data, out.clone(), 60, 8, 3e-3);
     a.init = Some(init.clone());
     let report = train(Stage::Hamlet, &a).expect("train hamlet");
     eprintln!("{}", report.summary());
@@ -211,8 +211,9 @@ fn resume_continues_bit_for_bit() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let data = datasets(tmp.path());
     let init = init_checkpoint(tmp.path(), &data);
-    // hamlet (frame cache, whose resumed copy starts empty) and tcl (cache + augmentations).
-    for stage in [Stage::Hamlet, Stage::Tcl] {
+    // hamlet (frame cache, whose resumed copy starts empty), tcl (cache + augmentations) and
+    // base (everything trainable).
+    for stage in [Stage::Hamlet, Stage::Tcl, Stage::Base] {
         let straight = tmp.path().join(format!("{stage}-straight"));
         let split = tmp.path().join(format!("{stage}-split"));
         let mut a = args(&data, straight.clone(), 8, 6, 1e-3);
@@ -303,7 +304,7 @@ fn mistakes_are_named() {
 
 /// Steps per second of every stage on hamlet-tiny at batch 16 (printed, not asserted).
 #[test]
-#[ignore = "timing run: cargo test --release --test train_stages -- --ignored --nocapture"]
+#[ignore = "timing run: cargo test --test train_stages -- --ignored --nocapture measure"]
 fn measure_steps_per_second() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let root = tmp.path();

@@ -13,7 +13,7 @@ use clap::Args;
 use serde::Serialize;
 
 use super::stats::{ratio, Summary};
-use super::{load_checkpoint, progress_bar, round_robin, with_history_length, MachineInfo, Sample, Workload};
+use super::{human_bytes, load_checkpoint, progress_bar, round_robin, with_history_length, ByteUnit, MachineInfo, Sample, Workload};
 use crate::model::config::MemoryMode;
 use crate::model::policy::Policy;
 
@@ -151,6 +151,9 @@ pub struct EfficiencyRow {
     pub backbone_ms: Summary,
     pub memory_ms: Summary,
     pub action_head_ms: Summary,
+    /// The rest of the step: input preprocessing (resize, normalize, noise), stacking, output
+    /// conversion.
+    pub other_ms: Summary,
     /// Bytes of one episode's stored history (before the step, so not in the peak).
     pub history_bytes: usize,
     pub paper: Option<PaperRow>,
@@ -226,6 +229,7 @@ pub fn measure(args: &EfficiencyArgs) -> anyhow::Result<EfficiencyReport> {
             backbone_ms: ms(&|s| s.stages.backbone),
             memory_ms: ms(&|s| s.stages.memory),
             action_head_ms: ms(&|s| s.stages.action_head),
+            other_ms: ms(&|s| s.latency.saturating_sub(s.stages.backbone + s.stages.memory + s.stages.action_head)),
             history_bytes: workload.history_bytes(),
             paper: paper_row(mode, history),
         });
@@ -271,34 +275,23 @@ pub fn fmt_ratio(r: Option<f64>) -> String {
     r.map(|r| format!("{r:.2}×")).unwrap_or_else(|| "n/a".into())
 }
 
-/// Bytes as MiB with two decimals below 10 MiB, one above.
-pub fn fmt_mib(bytes: f64) -> String {
-    let mib = bytes / (1024.0 * 1024.0);
-    if mib < 10.0 {
-        format!("{mib:.2}")
-    } else {
-        format!("{mib:.1}")
-    }
-}
-
-fn fmt_kib(bytes: usize) -> String {
-    format!("{:.1} KiB", bytes as f64 / 1024.0)
-}
-
 /// The report as Markdown: the main table, the stage breakdown and the notes that say how the
 /// numbers were taken.
 pub fn render_markdown(r: &EfficiencyReport) -> String {
     let mut s = String::new();
+    let largest = r.rows.iter().filter_map(|row| row.peak_bytes.map(|p| p.median)).fold(0.0, f64::max);
+    let unit = ByteUnit::for_largest(largest);
     let _ = writeln!(s, "### Efficiency: {} ({}), batch {}, on {}", r.model_name, r.checkpoint, r.batch, r.machine.describe());
     let _ = writeln!(s);
     let _ = writeln!(
         s,
-        "| Method | History | Latency, median ms (× single) | p90 ms | Peak memory, median MiB (× single) | Paper latency × | Paper memory × |"
+        "| Method | History | Latency, median ms (× single) | p90 ms | Peak memory, median {} (× single) | Paper latency × | Paper memory × |",
+        unit.name()
     );
     let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|");
     for row in &r.rows {
         let peak = match &row.peak_bytes {
-            Some(p) => format!("{} ({})", fmt_mib(p.median), fmt_ratio(row.memory_ratio)),
+            Some(p) => format!("{} ({})", unit.format(p.median), fmt_ratio(row.memory_ratio)),
             None => "unavailable".into(),
         };
         let (paper_lat, paper_mem) = match row.paper {
@@ -321,15 +314,26 @@ pub fn render_markdown(r: &EfficiencyReport) -> String {
     let _ = writeln!(s);
     let _ = writeln!(s, "Per-stage medians (ms):");
     let _ = writeln!(s);
-    let _ = writeln!(s, "| Method | History | Backbone | Memory module | Action head | Step (median) |");
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|");
+    let _ = writeln!(s, "| Method | History | Backbone | Memory module | Action head | Other | Step |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|");
     for row in &r.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {:.2} | {:.3} | {:.2} | {:.2} |",
-            row.method, row.history_length, row.backbone_ms.median, row.memory_ms.median, row.action_head_ms.median, row.latency_ms.median
+            "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            row.method,
+            row.history_length,
+            row.backbone_ms.median,
+            row.memory_ms.median,
+            row.action_head_ms.median,
+            row.other_ms.median,
+            row.latency_ms.median
         );
     }
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "Other = the rest of the step (input preprocessing, stacking, output conversion). Each column is a median of its own, so a row need not add up exactly."
+    );
     let _ = writeln!(s);
     let _ = writeln!(s, "How these numbers were taken:");
     let steps = r.rows.first().map(|row| row.latency_ms.count).unwrap_or(0);
@@ -347,11 +351,11 @@ pub fn render_markdown(r: &EfficiencyReport) -> String {
         let _ = writeln!(
             s,
             "- Peak memory: the counting allocator's high-water mark during the step, above the level just before it. Parameters ({}) are excluded because they are allocated once, when the model is loaded, before any step; so is the episode's stored history, which exists before the step ({}).",
-            fmt_kib(r.parameter_bytes),
+            human_bytes(r.parameter_bytes as f64),
             r.rows
                 .iter()
                 .filter(|row| row.memory_mode != MemoryMode::SingleFrame)
-                .map(|row| format!("{} T={}: {}", row.method, row.history_length, fmt_kib(row.history_bytes)))
+                .map(|row| format!("{} T={}: {}", row.method, row.history_length, human_bytes(row.history_bytes as f64)))
                 .collect::<Vec<_>>()
                 .join(", ")
         );
@@ -360,9 +364,10 @@ pub fn render_markdown(r: &EfficiencyReport) -> String {
             .iter()
             .filter_map(|row| {
                 Some(format!(
-                    "T={}: {} MiB ({})",
+                    "T={}: {} {} ({})",
                     row.history_length,
-                    fmt_mib(row.peak_with_memory_module_bytes?),
+                    unit.format(row.peak_with_memory_module_bytes?),
+                    unit.name(),
                     fmt_ratio(row.memory_ratio_with_memory_module)
                 ))
             })
@@ -371,7 +376,7 @@ pub fn render_markdown(r: &EfficiencyReport) -> String {
             let _ = writeln!(
                 s,
                 "- The paper also counts HAMLET's memory-module parameters ({}) in HAMLET's peak; counted that way, HAMLET's peak is {}.",
-                fmt_kib(r.memory_module_parameter_bytes),
+                human_bytes(r.memory_module_parameter_bytes as f64),
                 hamlet.join(", ")
             );
         }
@@ -447,6 +452,7 @@ mod tests {
             backbone_ms: summary(ms / 2.0),
             memory_ms: summary(0.0),
             action_head_ms: summary(ms / 2.0),
+            other_ms: summary(0.0),
             history_bytes: 0,
             paper: paper_row(mode, t),
         }
@@ -464,7 +470,7 @@ mod tests {
         EfficiencyReport {
             model_name: "hamlet-tiny".into(),
             checkpoint: "built-in".into(),
-            machine: MachineInfo { cpus: 2, cpu_model: "Test CPU".into(), os: "linux x86_64".into() },
+            machine: MachineInfo { cpus: 2, cpu_model: "Test CPU".into(), os: "linux x86_64".into(), compute_threads: 2, load_average: None },
             batch: 1,
             steps: 100,
             warmup: 10,
@@ -491,15 +497,15 @@ mod tests {
     #[test]
     fn the_table_prints_ratios_beside_the_papers() {
         let text = render_markdown(&report(true));
-        assert!(text.contains("| single-frame | 1 | 10.00 (1.00×) | 11.00 | 1.00 (1.00×) | 1.00× | 1.00× |"), "{text}");
-        assert!(text.contains("| multi-frame | 4 | 25.00 (2.50×) | 27.50 | 4.00 (4.00×) | 1.35× | 3.64× |"), "{text}");
-        assert!(text.contains("| HAMLET | 4 | 11.00 (1.10×) | 12.10 | 1.50 (1.50×) | 1.02× | 1.96× |"), "{text}");
+        assert!(text.contains("| single-frame | 1 | 10.00 (1.00×) | 11.00 | 1024.0 (1.00×) | 1.00× | 1.00× |"), "{text}");
+        assert!(text.contains("| multi-frame | 4 | 25.00 (2.50×) | 27.50 | 4096.0 (4.00×) | 1.35× | 3.64× |"), "{text}");
+        assert!(text.contains("| HAMLET | 4 | 11.00 (1.10×) | 12.10 | 1536.0 (1.50×) | 1.02× | 1.96× |"), "{text}");
         // A history the paper did not measure has no paper column.
-        assert!(text.contains("| HAMLET | 16 | 12.00 (1.20×) | 13.20 | 2.00 (2.00×) | — | — |"), "{text}");
+        assert!(text.contains("| HAMLET | 16 | 12.00 (1.20×) | 13.20 | 2048.0 (2.00×) | — | — |"), "{text}");
         assert!(text.contains("parameters") && text.contains("excluded because they are allocated"), "{text}");
         assert!(text.contains("round-robin"), "{text}");
         assert!(text.contains("`config.hamlet.history_length`"), "{text}");
-        assert!(text.contains("T=4: 2.00 MiB (2.00×)"), "{text}");
+        assert!(text.contains("T=4: 2048.0 KiB (2.00×)"), "{text}");
     }
 
     #[test]

@@ -75,6 +75,11 @@ pub struct MachineInfo {
     /// `model name` from /proc/cpuinfo, or "unknown".
     pub cpu_model: String,
     pub os: String,
+    /// Threads candle's CPU kernels use (`RAYON_NUM_THREADS`, else every CPU).
+    pub compute_threads: usize,
+    /// /proc/loadavg's 1-minute load when the run started: other work on the machine shifts
+    /// absolute times (the interleaving keeps the ratios fair, not the milliseconds).
+    pub load_average: Option<f64>,
 }
 
 impl MachineInfo {
@@ -89,11 +94,24 @@ impl MachineInfo {
                     .map(|(_, v)| v.trim().to_string())
             })
             .unwrap_or_else(|| "unknown".into());
-        MachineInfo { cpus, cpu_model, os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH) }
+        let load_average = std::fs::read_to_string("/proc/loadavg")
+            .ok()
+            .and_then(|t| t.split_whitespace().next().and_then(|v| v.parse().ok()));
+        MachineInfo {
+            cpus,
+            cpu_model,
+            os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
+            compute_threads: candle_core::utils::get_num_threads(),
+            load_average,
+        }
     }
 
     pub fn describe(&self) -> String {
-        format!("{} CPU(s) (nproc), {}, {}, candle CPU backend", self.cpus, self.cpu_model, self.os)
+        let load = self.load_average.map(|l| format!(", load average {l:.2} at start")).unwrap_or_default();
+        format!(
+            "{} CPU(s) (nproc), {}, {}, candle CPU backend with {} thread(s){load}",
+            self.cpus, self.cpu_model, self.os, self.compute_threads
+        )
     }
 }
 
@@ -233,6 +251,49 @@ pub(crate) fn progress_bar(total: u64) -> indicatif::ProgressBar {
     bar
 }
 
+/// The unit of a peak-memory column: KiB while every value is small (hamlet-tiny's steps peak
+/// at a few MiB, where MiB with two decimals hides the differences), MiB for real model sizes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ByteUnit {
+    KiB,
+    MiB,
+}
+
+impl ByteUnit {
+    /// The unit for a column whose largest value is `largest` bytes.
+    pub fn for_largest(largest: f64) -> Self {
+        if largest < 100.0 * 1024.0 * 1024.0 {
+            ByteUnit::KiB
+        } else {
+            ByteUnit::MiB
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ByteUnit::KiB => "KiB",
+            ByteUnit::MiB => "MiB",
+        }
+    }
+
+    /// The value in this unit, one decimal, without the unit's name.
+    pub fn format(self, bytes: f64) -> String {
+        match self {
+            ByteUnit::KiB => format!("{:.1}", bytes / 1024.0),
+            ByteUnit::MiB => format!("{:.1}", bytes / (1024.0 * 1024.0)),
+        }
+    }
+}
+
+/// A size for prose: KiB below 1 MiB, MiB with two decimals above.
+pub fn human_bytes(bytes: f64) -> String {
+    if bytes < 1024.0 * 1024.0 {
+        format!("{:.1} KiB", bytes / 1024.0)
+    } else {
+        format!("{:.2} MiB", bytes / (1024.0 * 1024.0))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -260,6 +321,16 @@ mod tests {
             assert_eq!(p.new_memory().capacity(), 8);
         }
         assert!(with_history_length(&base, 0).is_err());
+    }
+
+    #[test]
+    fn byte_units_follow_the_largest_value() {
+        assert_eq!(ByteUnit::for_largest(6.0 * 1048576.0), ByteUnit::KiB);
+        assert_eq!(ByteUnit::for_largest(2023.0 * 1048576.0), ByteUnit::MiB);
+        assert_eq!(ByteUnit::KiB.format(1536.0), "1.5");
+        assert_eq!(ByteUnit::MiB.format(3.0 * 1048576.0), "3.0");
+        assert_eq!(human_bytes(2048.0), "2.0 KiB");
+        assert_eq!(human_bytes(1.5 * 1048576.0), "1.50 MiB");
     }
 
     #[test]

@@ -9,9 +9,8 @@ use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
 
-use super::efficiency::fmt_mib;
 use super::stats::Summary;
-use super::{load_checkpoint, progress_bar, round_robin, MachineInfo, Sample, Workload};
+use super::{load_checkpoint, ByteUnit, progress_bar, round_robin, MachineInfo, Sample, Workload};
 use crate::model::config::MemoryMode;
 use crate::model::policy::Policy;
 
@@ -155,6 +154,8 @@ fn step_row(batch: usize, latency_ms: Summary, peak_bytes: Option<Summary>) -> S
 
 pub fn render_markdown(r: &StepReport) -> String {
     let mut s = String::new();
+    let largest = r.rows.iter().filter_map(|row| row.peak_bytes.map(|p| p.median)).fold(0.0, f64::max);
+    let unit = ByteUnit::for_largest(largest);
     let _ = writeln!(
         s,
         "### Policy step: {} ({}), {} mode, history {}, on {}",
@@ -165,10 +166,14 @@ pub fn render_markdown(r: &StepReport) -> String {
         r.machine.describe()
     );
     let _ = writeln!(s);
-    let _ = writeln!(s, "| Batch | Step, median ms | p90 ms | Per episode ms (median / batch) | Steps/s | Episode-steps/s | Peak memory, median MiB |");
+    let _ = writeln!(
+        s,
+        "| Batch | Step, median ms | p90 ms | Per episode ms (median / batch) | Steps/s | Episode-steps/s | Peak memory, median {} |",
+        unit.name()
+    );
     let _ = writeln!(s, "|---:|---:|---:|---:|---:|---:|---:|");
     for row in &r.rows {
-        let peak = row.peak_bytes.map(|p| fmt_mib(p.median)).unwrap_or_else(|| "unavailable".into());
+        let peak = row.peak_bytes.map(|p| unit.format(p.median)).unwrap_or_else(|| "unavailable".into());
         let _ = writeln!(
             s,
             "| {} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} | {} |",
@@ -201,7 +206,7 @@ mod tests {
             checkpoint: "built-in".into(),
             memory_mode: MemoryMode::Hamlet,
             history_length: 4,
-            machine: MachineInfo { cpus: 2, cpu_model: "Test CPU".into(), os: "linux".into() },
+            machine: MachineInfo { cpus: 2, cpu_model: "Test CPU".into(), os: "linux".into(), compute_threads: 2, load_average: None },
             warmup: 10,
             rows: vec![row],
         };

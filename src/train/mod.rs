@@ -166,7 +166,8 @@ pub struct TrainArgs {
     /// Continue the run saved in --out (starts afresh if there is none).
     #[arg(long, env = "HAMLET_TRAIN_RESUME")]
     pub resume: bool,
-    /// Compute threads (default: candle's, RAYON_NUM_THREADS or the core count).
+    /// Compute threads (default: candle's, RAYON_NUM_THREADS / CANDLE_NUM_THREADS or the core
+    /// count). On a busy machine 1 can be faster: candle's element-wise pool spin-waits.
     #[arg(long, env = "HAMLET_TRAIN_THREADS")]
     pub threads: Option<usize>,
     /// No progress bar (it is also hidden when stderr is not a terminal).
@@ -244,6 +245,14 @@ impl TrainerState {
     }
 }
 
+/// Seconds per phase of the training steps, summed over the run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseTimes {
+    pub forward: f64,
+    pub backward: f64,
+    pub optimizer: f64,
+}
+
 /// What a finished (or stopped) run reports.
 #[derive(Debug, Clone)]
 pub struct TrainReport {
@@ -262,6 +271,8 @@ pub struct TrainReport {
     pub cached_frames: usize,
     /// Seconds of `seconds` spent filling that cache (a one-off cost per frame).
     pub cache_seconds: f64,
+    /// Where the steps' time went (forward includes data loading and the cache fill).
+    pub phases: PhaseTimes,
     pub memory_mode: MemoryMode,
 }
 
@@ -289,13 +300,16 @@ impl TrainReport {
             String::new()
         };
         format!(
-            "trained {} for {} of {} steps ({} this run, {:.2} steps/s, {:.0} s): loss {:.4} → {:.4}; {} trainable parameters{cache}; checkpoint {} ({})",
+            "trained {} for {} of {} steps ({} this run, {:.2} steps/s, {:.0} s: forward {:.1} s, backward {:.1} s, optimizer {:.1} s): loss {:.4} → {:.4}; {} trainable parameters{cache}; checkpoint {} ({})",
             self.stage,
             self.steps,
             self.total_steps,
             self.steps_this_run,
             self.steps_per_second(),
             self.seconds,
+            self.phases.forward,
+            self.phases.backward,
+            self.phases.optimizer,
             self.first_loss,
             self.last_loss,
             self.trainable_parameters,
@@ -315,9 +329,11 @@ pub fn run(stage: Stage, args: TrainArgs) -> anyhow::Result<()> {
 /// The trainer behind [`run`], for callers that want the report.
 pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> {
     if let Some(n) = args.threads {
-        // candle's CPU kernels read this on every call, so setting it before the first one
-        // is enough.
-        std::env::set_var("RAYON_NUM_THREADS", n.max(1).to_string());
+        // candle's matmuls read RAYON_NUM_THREADS on every call; its element-wise pool reads
+        // CANDLE_NUM_THREADS once, at its first use — both before any computation here.
+        let n = n.max(1).to_string();
+        std::env::set_var("RAYON_NUM_THREADS", &n);
+        std::env::set_var("CANDLE_NUM_THREADS", &n);
     }
     let out = &args.out;
     let saved = out.join(TRAINER_STATE_FILE);
@@ -385,18 +401,25 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     let mut trainer = Trainer { stage, out: out.clone(), ckpt, cfg, params, state };
     let started = Instant::now();
     let first_step = trainer.state.step;
+    let mut phases = PhaseTimes::default();
     while trainer.state.step < end {
         let step = trainer.state.step;
         let frames = batcher.frames(step);
+        let t0 = Instant::now();
         let step_loss = model.loss(&inputs, &data, &frames, step)?;
         let loss_value = step_loss.loss.to_scalar::<f32>()? as f64;
         if !loss_value.is_finite() {
             return Err(TrainError::Invalid(format!("loss is {loss_value} at step {step}: lower --lr or check the data")));
         }
+        let t1 = Instant::now();
         let grads = step_loss.loss.backward()?;
+        let t2 = Instant::now();
         let grad_norm = opt.grad_norm(&grads)?;
         let lr = schedule.at(step);
         opt.step(&grads, lr, clip_scale(grad_norm, run.max_grad_norm))?;
+        phases.forward += (t1 - t0).as_secs_f64();
+        phases.backward += (t2 - t1).as_secs_f64();
+        phases.optimizer += t2.elapsed().as_secs_f64();
         trainer.state.log.push(StepLog {
             step,
             loss: loss_value,
@@ -408,7 +431,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         progress.set_position(trainer.state.step);
         progress.set_message(format!("loss {loss_value:.4} lr {lr:.2e}"));
         let done = trainer.state.step;
-        if done < end && args.checkpoint_every > 0 && done % args.checkpoint_every == 0 {
+        if done < end && args.checkpoint_every > 0 && done.is_multiple_of(args.checkpoint_every) {
             trainer.save(&opt)?;
         }
     }
@@ -429,9 +452,10 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         trainable_parameters: opt.parameter_count(),
         cached_frames: model.cached_frames(),
         cache_seconds: model.cache_seconds(),
+        phases,
         memory_mode: stage.memory_mode(),
     };
-    tracing::info!("{}", report.summary());
+    tracing::debug!("{}", report.summary());
     Ok(report)
 }
 
