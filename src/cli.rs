@@ -48,6 +48,20 @@ pub enum ModelCommand {
     /// Run named components on the inputs stored in a reference safetensors file and compare
     /// with the stored outputs; exits non-zero above the tolerance.
     CheckParity(ParityArgs),
+    /// Copy a checkpoint with its weights stored in another dtype (f16/bf16 halve the file).
+    Convert(ConvertArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// Source checkpoint directory.
+    pub dir: PathBuf,
+    /// Output checkpoint directory.
+    #[arg(long, env = "HAMLET_CONVERT_OUT")]
+    pub out: PathBuf,
+    /// Weight dtype: f32, f16 or bf16.
+    #[arg(long, env = "HAMLET_CONVERT_DTYPE", default_value = "f16")]
+    pub dtype: String,
 }
 
 #[derive(Debug, Args)]
@@ -90,6 +104,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Model(ModelCommand::Init(args)) => model_init(args),
         Command::Model(ModelCommand::Info(args)) => model_info(args),
         Command::Model(ModelCommand::CheckParity(args)) => model_check_parity(args),
+        Command::Model(ModelCommand::Convert(args)) => model_convert(args),
         Command::Train { stage, args } => crate::train::run(stage, args),
         Command::Bench(cmd) => crate::bench::run(cmd),
     }
@@ -200,6 +215,19 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
         println!("  {k:<28} {v:>10}");
     }
     println!("  {:<28} {total:>10}", "total");
+    Ok(())
+}
+
+fn model_convert(args: ConvertArgs) -> anyhow::Result<()> {
+    let dtype = match args.dtype.as_str() {
+        "f32" => candle_core::DType::F32,
+        "f16" => candle_core::DType::F16,
+        "bf16" => candle_core::DType::BF16,
+        other => bail!("--dtype {other:?}: expected f32, f16 or bf16"),
+    };
+    let ckpt = Checkpoint::load(&args.dir)?;
+    ckpt.save_as(&args.out, dtype)?;
+    println!("wrote {} with {} weights to {}", ckpt.config.model_name, args.dtype, args.out.display());
     Ok(())
 }
 

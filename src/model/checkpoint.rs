@@ -114,6 +114,17 @@ impl Checkpoint {
         Ok(Checkpoint { config, tensors, tokenizer, stats })
     }
 
+    /// Writes the directory with the weights stored as `dtype` (f16 or bf16 halve the file; the
+    /// loader converts back to f32). Other files are as in [`Checkpoint::save`].
+    pub fn save_as(&self, dir: &Path, dtype: DType) -> Result<(), CheckpointError> {
+        let converted = self
+            .tensors
+            .iter()
+            .map(|(name, t)| Ok((name.clone(), t.to_dtype(dtype)?)))
+            .collect::<candle_core::Result<HashMap<_, _>>>()?;
+        Checkpoint { tensors: converted, ..self.clone() }.save(dir)
+    }
+
     /// Writes the directory (created if missing). Tensors are written as stored, so a
     /// save/load round trip is bit-exact.
     pub fn save(&self, dir: &Path) -> Result<(), CheckpointError> {

@@ -1,0 +1,83 @@
+#!/usr/bin/env bash
+# Reproduces the history-task experiment (the paper's Table 1, here on the tabletop simulator):
+# record demonstrations, train base / multiframe / HAMLET without TCL / TCL + HAMLET, serve each
+# policy and evaluate it over gRPC, then write docs/results/history-tasks.{md,json}.
+#
+# Usage (from the repository root):  bash docs/results/reproduce.sh
+# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 BASE_STEPS=3000 STAGE_STEPS=2000
+#   TCL_STEPS=500 BATCH=16 LR=1e-3 THREADS=1 WORK=runs/history-tasks
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+EPISODES=${EPISODES:-50}
+TRIALS=${TRIALS:-50}
+SEED=${SEED:-0}
+BASE_STEPS=${BASE_STEPS:-3000}
+STAGE_STEPS=${STAGE_STEPS:-2000}
+TCL_STEPS=${TCL_STEPS:-500}
+BATCH=${BATCH:-16}
+LR=${LR:-1e-3}
+THREADS=${THREADS:-1}
+WORK=${WORK:-runs/history-tasks}
+TASKS=(PickPlaceTwice CoverAndStack SwapCubes PickPlaceThrice)
+PY=${PYTHON:-.venv/bin/python}
+
+if [ ! -x "$PY" ]; then
+  python3 -m venv .venv && .venv/bin/python -m pip install --quiet ./clients/python
+fi
+cargo build --release --locked --bin hamlet
+HAMLET=target/release/hamlet
+mkdir -p "$WORK"
+TIMES="$WORK/times.tsv"
+: > "$TIMES"
+
+timed() {  # timed NAME command...: runs it and appends "NAME<TAB>seconds" to $TIMES
+  local name=$1; shift
+  local start=$SECONDS
+  "$@"
+  printf '%s\t%s\n' "$name" "$((SECONDS - start))" >> "$TIMES"
+}
+
+DATA=""
+for task in "${TASKS[@]}"; do
+  dir="$WORK/data/$task"
+  if [ ! -f "$dir/meta/info.json" ]; then
+    timed "record $task" "$PY" -m hamlet_sim.record --task "$task" --episodes "$EPISODES" --seed "$((SEED + 1000))" --out "$dir"
+  fi
+  DATA="${DATA:+$DATA,}$dir"
+done
+
+train() {  # train STAGE OUT STEPS [--init DIR]
+  local stage=$1 out=$2 steps=$3; shift 3
+  if [ -f "$out/trainer_state.json" ]; then
+    timed "train $stage -> $(basename "$out")" "$HAMLET" train "$stage" --data "$DATA" --out "$out" --resume --no-progress
+  else
+    timed "train $stage -> $(basename "$out")" "$HAMLET" train "$stage" --data "$DATA" --out "$out" --steps "$steps" \
+      --batch "$BATCH" --lr "$LR" --seed "$SEED" --threads "$THREADS" --no-progress "$@"
+  fi
+}
+
+train base "$WORK/base" "$BASE_STEPS"
+train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base"
+train tcl "$WORK/tcl" "$TCL_STEPS" --init "$WORK/base"
+train hamlet "$WORK/hamlet" "$STAGE_STEPS" --init "$WORK/tcl"
+train multiframe "$WORK/multiframe" "$STAGE_STEPS" --init "$WORK/base"
+
+evaluate() {  # evaluate NAME CHECKPOINT: serve it on free ports, run every task, stop it
+  local name=$1 ckpt=$2 port=$((50200 + RANDOM % 500))
+  "$HAMLET" serve --checkpoint "$ckpt" --listen "127.0.0.1:$port" --metrics-listen "127.0.0.1:$((port + 1000))" \
+    > "$WORK/serve-$name.log" 2>&1 &
+  local pid=$!
+  timed "eval $name" "$PY" -m hamlet_client.eval --server "127.0.0.1:$port" --task all --trials "$TRIALS" \
+    --seed "$((SEED + 5000))" --json "$WORK/eval-$name.json" --no-progress
+  kill -TERM "$pid"; wait "$pid" || true
+}
+
+evaluate base "$WORK/base"
+evaluate multiframe "$WORK/multiframe"
+evaluate hamlet-no-tcl "$WORK/hamlet-no-tcl"
+evaluate hamlet "$WORK/hamlet"
+
+"$PY" docs/results/make_table.py --work "$WORK" --out docs/results/history-tasks \
+  --runs "base=GR00T N1.5 (single frame)" "multiframe=Multi-frame (T=4)" \
+  "hamlet-no-tcl=HAMLET w/o TCL" "hamlet=HAMLET"
