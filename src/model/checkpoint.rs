@@ -34,8 +34,13 @@ pub const BUILTIN_SEED: u64 = 0;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    #[error("cannot read {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("cannot read {path}: {cause}")]
+    Io {
+        path: PathBuf,
+        // Not named `source`: thiserror would make it the error's source, and `{:#}` would
+        // print the OS error twice.
+        cause: std::io::Error,
+    },
     #[error("{path} is not a valid {what}: {message}")]
     Parse { path: PathBuf, what: &'static str, message: String },
     #[error("{path}: {message}")]
@@ -45,7 +50,7 @@ pub enum CheckpointError {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
-    move |source| CheckpointError::Io { path: path.to_path_buf(), source }
+    move |cause| CheckpointError::Io { path: path.to_path_buf(), cause }
 }
 
 /// Everything a checkpoint directory holds, in memory.
