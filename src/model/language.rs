@@ -12,7 +12,7 @@ use candle_nn::{Init, VarBuilder};
 
 use super::config::LanguageConfig;
 use super::nn::{
-    apply_rope, attention, causal_mask, merge_heads, repeat_kv, rope_tables, split_heads, Linear, RmsEps, RmsNorm,
+    apply_rope, attention, causal_mask, merge_heads, repeat_kv, rope_tables, split_heads, Linear, RmsEps, RmsNorm, SwiGlu,
     INIT_STD,
 };
 
@@ -58,38 +58,12 @@ impl Attention {
     }
 }
 
-/// SwiGLU: `down(silu(gate(x)) * up(x))`.
-#[derive(Debug, Clone)]
-struct Mlp {
-    gate_proj: Linear,
-    up_proj: Linear,
-    down_proj: Linear,
-}
-
-impl Mlp {
-    fn new(cfg: &LanguageConfig, vb: VarBuilder) -> Result<Self> {
-        let (d, f) = (cfg.hidden_size, cfg.intermediate_size);
-        Ok(Mlp {
-            gate_proj: Linear::new(d, f, false, vb.pp("gate_proj"))?,
-            up_proj: Linear::new(d, f, false, vb.pp("up_proj"))?,
-            down_proj: Linear::new(f, d, false, vb.pp("down_proj"))?,
-        })
-    }
-}
-
-impl Module for Mlp {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let gate = self.gate_proj.forward(x)?.silu()?;
-        self.down_proj.forward(&(gate * self.up_proj.forward(x)?)?)
-    }
-}
-
 #[derive(Debug, Clone)]
 struct DecoderLayer {
     input_layernorm: RmsNorm,
     self_attn: Attention,
     post_attention_layernorm: RmsNorm,
-    mlp: Mlp,
+    mlp: SwiGlu,
 }
 
 impl DecoderLayer {
@@ -99,7 +73,7 @@ impl DecoderLayer {
             input_layernorm: RmsNorm::new(cfg.hidden_size, eps, vb.pp("input_layernorm"))?,
             self_attn: Attention::new(cfg, vb.pp("self_attn"))?,
             post_attention_layernorm: RmsNorm::new(cfg.hidden_size, eps, vb.pp("post_attention_layernorm"))?,
-            mlp: Mlp::new(cfg, vb.pp("mlp"))?,
+            mlp: SwiGlu::new(cfg.hidden_size, cfg.intermediate_size, vb.pp("mlp"))?,
         })
     }
 

@@ -10,7 +10,7 @@ use candle_core::{Device, Module, Result, Tensor};
 use candle_nn::VarBuilder;
 
 use super::config::{MemoryConfig, MemoryMask};
-use super::nn::{apply_rope, attention, causal_mask, merge_heads, rope_tables, split_heads, Linear, RmsEps, RmsNorm, MASKED};
+use super::nn::{apply_rope, attention, causal_mask, merge_heads, rope_tables, split_heads, Linear, RmsEps, RmsNorm, SwiGlu, MASKED};
 
 /// Multi-head self-attention without biases; RoPE is applied to q and k with the caller's tables.
 #[derive(Debug, Clone)]
@@ -41,31 +41,6 @@ impl Attention {
         let k = apply_rope(&k, cos, sin)?;
         let out = attention(&q, &k, &v, Some(mask))?;
         self.o_proj.forward(&merge_heads(&out)?)
-    }
-}
-
-/// SwiGLU feed-forward: `down(silu(gate(x)) * up(x))`.
-#[derive(Debug, Clone)]
-struct SwiGlu {
-    gate_proj: Linear,
-    up_proj: Linear,
-    down_proj: Linear,
-}
-
-impl SwiGlu {
-    fn new(dim: usize, ffn_dim: usize, vb: VarBuilder) -> Result<Self> {
-        Ok(SwiGlu {
-            gate_proj: Linear::new(dim, ffn_dim, false, vb.pp("gate_proj"))?,
-            up_proj: Linear::new(dim, ffn_dim, false, vb.pp("up_proj"))?,
-            down_proj: Linear::new(ffn_dim, dim, false, vb.pp("down_proj"))?,
-        })
-    }
-}
-
-impl Module for SwiGlu {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let gate = self.gate_proj.forward(x)?.silu()?;
-        self.down_proj.forward(&(gate * self.up_proj.forward(x)?)?)
     }
 }
 

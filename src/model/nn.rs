@@ -56,6 +56,32 @@ impl Module for Linear {
     }
 }
 
+/// SwiGLU feed-forward without biases, `down(silu(gate(x)) * up(x))`: Qwen3's MLP and the
+/// memory module's FFN (weights `gate_proj`, `up_proj`, `down_proj`).
+#[derive(Debug, Clone)]
+pub struct SwiGlu {
+    gate_proj: Linear,
+    up_proj: Linear,
+    down_proj: Linear,
+}
+
+impl SwiGlu {
+    pub fn new(dim: usize, ffn_dim: usize, vb: VarBuilder) -> Result<Self> {
+        Ok(SwiGlu {
+            gate_proj: Linear::new(dim, ffn_dim, false, vb.pp("gate_proj"))?,
+            up_proj: Linear::new(dim, ffn_dim, false, vb.pp("up_proj"))?,
+            down_proj: Linear::new(ffn_dim, dim, false, vb.pp("down_proj"))?,
+        })
+    }
+}
+
+impl Module for SwiGlu {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let gate = self.gate_proj.forward(x)?.silu()?;
+        self.down_proj.forward(&(gate * self.up_proj.forward(x)?)?)
+    }
+}
+
 /// How an RMSNorm keeps the denominator away from zero.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RmsEps {

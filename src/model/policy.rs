@@ -411,34 +411,31 @@ mod tests {
         Policy::from_checkpoint(&ckpt, Some(mode)).unwrap()
     }
 
-    #[test]
-    fn in_hamlet_mode_the_memory_changes_the_actions() {
-        let p = sensitive_policy(MemoryMode::Hamlet);
+    /// Actions for the same observation after a fresh history and after three other steps.
+    fn actions_fresh_and_with_history(p: &Policy) -> (Vec<f32>, Vec<f32>) {
         let mut fresh = p.new_memory();
         let mut seasoned = p.new_memory();
         for tag in [5, 6, 7] {
-            p.step(&[input(&p, tag, TWICE)], std::slice::from_mut(&mut seasoned)).unwrap();
+            p.step(&[input(p, tag, TWICE)], std::slice::from_mut(&mut seasoned)).unwrap();
         }
-        let now = input(&p, 1, TWICE);
+        let now = input(p, 1, TWICE);
         let a = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut fresh)).unwrap();
         let b = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut seasoned)).unwrap();
-        let d = max_diff(&a[0].actions, &b[0].actions);
-        let scale = a[0].actions.iter().fold(0f32, |m, v| m.max(v.abs()));
+        (a[0].actions.clone(), b[0].actions.clone())
+    }
+
+    #[test]
+    fn in_hamlet_mode_the_memory_changes_the_actions() {
+        let (a, b) = actions_fresh_and_with_history(&sensitive_policy(MemoryMode::Hamlet));
+        let d = max_diff(&a, &b);
+        let scale = a.iter().fold(0f32, |m, v| m.max(v.abs()));
         assert!(d > 1e-3 * scale, "history had no effect in hamlet mode: diff {d}, scale {scale}");
     }
 
     #[test]
     fn in_single_frame_mode_the_memory_does_not_change_the_actions() {
-        let p = sensitive_policy(MemoryMode::SingleFrame);
-        let mut fresh = p.new_memory();
-        let mut seasoned = p.new_memory();
-        for tag in [5, 6, 7] {
-            p.step(&[input(&p, tag, TWICE)], std::slice::from_mut(&mut seasoned)).unwrap();
-        }
-        let now = input(&p, 1, TWICE);
-        let a = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut fresh)).unwrap();
-        let b = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut seasoned)).unwrap();
-        assert_eq!(a[0].actions, b[0].actions);
+        let (a, b) = actions_fresh_and_with_history(&sensitive_policy(MemoryMode::SingleFrame));
+        assert_eq!(a, b);
     }
 
     #[test]
