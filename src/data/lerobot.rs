@@ -901,7 +901,7 @@ mod tests {
                 cols.push((f.name().clone(), c.clone()));
             }
         }
-        write_parquet(&episode0(dir), &RecordBatch::try_from_iter(cols).unwrap()).unwrap();
+        write_parquet(&episode0(dir), &arrow_array::RecordBatch::try_from_iter(cols).unwrap()).unwrap();
     }
 
     fn open_err(dir: &Path) -> String {
