@@ -6,6 +6,7 @@
 # Usage (from the repository root):  bash docs/results/reproduce.sh
 # Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 BASE_STEPS=3000 STAGE_STEPS=2000
 #   TCL_STEPS=500 BATCH=16 LR=1e-3 THREADS=1 WORK=runs/history-tasks
+#   OUT=docs/results/history-tasks (where the .md/.json go; point it elsewhere for a smoke run)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -19,6 +20,7 @@ BATCH=${BATCH:-16}
 LR=${LR:-1e-3}
 THREADS=${THREADS:-1}
 WORK=${WORK:-runs/history-tasks}
+OUT=${OUT:-docs/results/history-tasks}
 TASKS=(PickPlaceTwice CoverAndStack SwapCubes PickPlaceThrice)
 PY=${PYTHON:-.venv/bin/python}
 
@@ -78,6 +80,6 @@ evaluate multiframe "$WORK/multiframe"
 evaluate hamlet-no-tcl "$WORK/hamlet-no-tcl"
 evaluate hamlet "$WORK/hamlet"
 
-"$PY" docs/results/make_table.py --work "$WORK" --out docs/results/history-tasks \
+"$PY" docs/results/make_table.py --work "$WORK" --out "$OUT" \
   --runs "base=GR00T N1.5 (single frame)" "multiframe=Multi-frame (T=4)" \
   "hamlet-no-tcl=HAMLET w/o TCL" "hamlet=HAMLET"
