@@ -247,7 +247,9 @@ impl Policy {
         let images = Tensor::from_vec(pixels, (cameras.len(), size, size, 3), &Device::Cpu)?;
         let state = Tensor::from_vec(self.stats.normalize_state(&input.state), cfg.embodiment.state_dim, &Device::Cpu)?;
         let tokens = Tensor::new(input.tokens.as_slice(), &Device::Cpu)?;
-        let noise = seeded_noise(input.noise_seed, cfg.action_head.action_horizon, cfg.action_head.max_action_dim)?;
+        // Noise only in the real action dims: the head zero-pads the rest, exactly as training
+        // does, so the padded dims never carry noise the model has not seen.
+        let noise = seeded_noise(input.noise_seed, cfg.action_head.action_horizon, cfg.embodiment.action_dim)?;
         Ok(Prepared { images, state, tokens, noise })
     }
 
