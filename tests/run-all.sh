@@ -22,4 +22,4 @@ echo "== cargo test"
 cargo test --locked
 
 echo "== pytest (live server tests must run, not skip)"
-HAMLET_LIVE=1 HAMLET_BIN="$PWD/target/debug/hamlet" python -m pytest clients/python/tests -q
+HAMLET_LIVE=1 HAMLET_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/hamlet" python -m pytest clients/python/tests -q
