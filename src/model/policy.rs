@@ -493,6 +493,16 @@ mod tests {
     }
 
     #[test]
+    fn noise_covers_only_the_real_action_dims() {
+        // Training zero-pads the action dims beyond `action_dim` (noise included); serving must
+        // do the same, or the action encoder sees noise it was never trained on.
+        let p = policy(MemoryMode::Hamlet);
+        let prepared = p.prepare(0, &input(&p, 1, SWAP)).unwrap();
+        assert_eq!(prepared.noise.dims(), &[16, p.config().embodiment.action_dim]);
+        assert!(p.config().action_head.max_action_dim > p.config().embodiment.action_dim);
+    }
+
+    #[test]
     fn noise_seed_is_stable() {
         // FNV-1a of "a" followed by eight zero bytes; fixed so seeds never change across releases.
         assert_eq!(noise_seed("a", 0), noise_seed("a", 0));
