@@ -6,7 +6,8 @@
 use clap::Parser;
 
 #[global_allocator]
-static ALLOCATOR: hamlet::metrics::alloc::CountingAllocator = hamlet::metrics::alloc::CountingAllocator;
+static ALLOCATOR: hamlet::metrics::alloc::CountingAllocator =
+    hamlet::metrics::alloc::CountingAllocator;
 
 #[derive(Parser)]
 struct Args {

@@ -14,7 +14,11 @@ use crate::model::parity::{check_parity, read_reference, DEFAULT_TOLERANCE};
 use crate::model::PolicyConfig;
 
 #[derive(Debug, Parser)]
-#[command(name = "hamlet", version, about = "History-aware VLA policy server (HAMLET, ICLR 2026)")]
+#[command(
+    name = "hamlet",
+    version,
+    about = "History-aware VLA policy server (HAMLET, ICLR 2026)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -111,7 +115,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn serve(args: crate::service::server::ServeArgs) -> anyhow::Result<()> {
-    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("cannot start the async runtime")?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
     runtime.block_on(crate::service::server::serve(args))
 }
 
@@ -120,9 +127,14 @@ fn model_init(args: InitArgs) -> anyhow::Result<()> {
         PolicyConfig::tiny()
     } else {
         let path = PathBuf::from(&args.config);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("--config {:?} is neither `tiny` nor a readable config.json", args.config))?;
-        serde_json::from_str(&text).with_context(|| format!("{} is not a valid policy config", path.display()))?
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "--config {:?} is neither `tiny` nor a readable config.json",
+                args.config
+            )
+        })?;
+        serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a valid policy config", path.display()))?
     };
     let ckpt = Checkpoint::random_init(&config, args.seed)?;
     ckpt.save(&args.out)?;
@@ -157,7 +169,11 @@ pub fn parameters_per_component(ckpt: &Checkpoint) -> BTreeMap<String, usize> {
     ];
     let mut counts = BTreeMap::new();
     for (name, t) in &ckpt.tensors {
-        let group = GROUPS.iter().find(|(prefix, _)| name.starts_with(prefix)).map(|(_, g)| *g).unwrap_or("other");
+        let group = GROUPS
+            .iter()
+            .find(|(prefix, _)| name.starts_with(prefix))
+            .map(|(_, g)| *g)
+            .unwrap_or("other");
         *counts.entry(group.to_string()).or_insert(0) += t.elem_count();
     }
     counts
@@ -199,17 +215,41 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
     }
     println!("model          {}", c.model_name);
     println!("memory mode    {}", c.memory_mode);
-    println!("history        T = {} steps, n_m = {} moment tokens", c.hamlet.history_length, c.hamlet.moment_tokens);
-    println!("action chunk   k = {} × {} dims; state {} dims", c.action_head.action_horizon, c.embodiment.action_dim, c.embodiment.state_dim);
-    let cams: Vec<String> = c.embodiment.cameras.iter().map(|cam| format!("{} {}×{}", cam.name, cam.height, cam.width)).collect();
+    println!(
+        "history        T = {} steps, n_m = {} moment tokens",
+        c.hamlet.history_length, c.hamlet.moment_tokens
+    );
+    println!(
+        "action chunk   k = {} × {} dims; state {} dims",
+        c.action_head.action_horizon, c.embodiment.action_dim, c.embodiment.state_dim
+    );
+    let cams: Vec<String> = c
+        .embodiment
+        .cameras
+        .iter()
+        .map(|cam| format!("{} {}×{}", cam.name, cam.height, cam.width))
+        .collect();
     println!("cameras        {}", cams.join(", "));
     println!(
         "vision         {}² px, patch {}, d {}, {} layers",
         c.vision.image_size, c.vision.patch_size, c.vision.hidden_size, c.vision.num_layers
     );
-    println!("language       d {}, {} layers, {} heads", c.language.hidden_size, c.language.num_layers, c.language.num_heads);
-    println!("memory module  d {}, {} layers, {} heads, ffn {}, {} mask", c.feature_dim(), mem.num_layers, mem.num_heads, mem.ffn_dim, mem.mask.as_str());
-    println!("action head    DiT {} blocks × {} heads, {} Euler steps", c.action_head.dit_layers, c.action_head.dit_heads, c.action_head.num_inference_steps);
+    println!(
+        "language       d {}, {} layers, {} heads",
+        c.language.hidden_size, c.language.num_layers, c.language.num_heads
+    );
+    println!(
+        "memory module  d {}, {} layers, {} heads, ffn {}, {} mask",
+        c.feature_dim(),
+        mem.num_layers,
+        mem.num_heads,
+        mem.ffn_dim,
+        mem.mask.as_str()
+    );
+    println!(
+        "action head    DiT {} blocks × {} heads, {} Euler steps",
+        c.action_head.dit_layers, c.action_head.dit_heads, c.action_head.num_inference_steps
+    );
     println!("parameters");
     for (k, v) in &params {
         println!("  {k:<28} {v:>10}");
@@ -227,7 +267,12 @@ fn model_convert(args: ConvertArgs) -> anyhow::Result<()> {
     };
     let ckpt = Checkpoint::load(&args.dir)?;
     ckpt.save_as(&args.out, dtype)?;
-    println!("wrote {} with {} weights to {}", ckpt.config.model_name, args.dtype, args.out.display());
+    println!(
+        "wrote {} with {} weights to {}",
+        ckpt.config.model_name,
+        args.dtype,
+        args.out.display()
+    );
     Ok(())
 }
 
@@ -235,7 +280,10 @@ fn model_check_parity(args: ParityArgs) -> anyhow::Result<()> {
     let ckpt = Checkpoint::load(&args.dir)?;
     let reference = read_reference(&args.reference)?;
     let reports = check_parity(&ckpt, &reference, args.tolerance)?;
-    println!("{:<12} {:>14} {:>14} {:>10}  result", "component", "max abs err", "max rel err", "tolerance");
+    println!(
+        "{:<12} {:>14} {:>14} {:>10}  result",
+        "component", "max abs err", "max rel err", "tolerance"
+    );
     let mut failed = Vec::new();
     for r in &reports {
         println!(

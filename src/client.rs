@@ -27,8 +27,8 @@ use tonic::{Code, Status, Streaming};
 
 use crate::proto::v1::policy_service_client::PolicyServiceClient;
 use crate::proto::v1::{
-    ActRequest, ActResponse, DType, EndEpisodeRequest, GetMetadataRequest, Image, ImageEncoding, Observation,
-    PolicyMetadata, StartEpisodeRequest, Tensor,
+    ActRequest, ActResponse, DType, EndEpisodeRequest, GetMetadataRequest, Image, ImageEncoding,
+    Observation, PolicyMetadata, StartEpisodeRequest, Tensor,
 };
 
 /// How a step is retried on `UNAVAILABLE`.
@@ -42,7 +42,11 @@ pub struct RetryPolicy {
 
 impl Default for RetryPolicy {
     fn default() -> Self {
-        RetryPolicy { attempts: 5, first_backoff: Duration::from_millis(50), max_backoff: Duration::from_secs(1) }
+        RetryPolicy {
+            attempts: 5,
+            first_backoff: Duration::from_millis(50),
+            max_backoff: Duration::from_secs(1),
+        }
     }
 }
 
@@ -56,12 +60,18 @@ pub struct PolicyClient {
 impl PolicyClient {
     /// Connects to `endpoint` (e.g. `http://127.0.0.1:50051`).
     pub async fn connect(endpoint: impl Into<String>) -> Result<Self, tonic::transport::Error> {
-        let channel = Endpoint::from_shared(endpoint.into())?.tcp_nodelay(true).connect().await?;
+        let channel = Endpoint::from_shared(endpoint.into())?
+            .tcp_nodelay(true)
+            .connect()
+            .await?;
         Ok(Self::from_channel(channel))
     }
 
     pub fn from_channel(channel: Channel) -> Self {
-        PolicyClient { inner: PolicyServiceClient::new(channel), retry: RetryPolicy::default() }
+        PolicyClient {
+            inner: PolicyServiceClient::new(channel),
+            retry: RetryPolicy::default(),
+        }
     }
 
     pub fn with_retry(mut self, retry: RetryPolicy) -> Self {
@@ -75,7 +85,11 @@ impl PolicyClient {
     }
 
     pub async fn metadata(&mut self) -> Result<PolicyMetadata, Status> {
-        Ok(self.inner.get_metadata(GetMetadataRequest {}).await?.into_inner())
+        Ok(self
+            .inner
+            .get_metadata(GetMetadataRequest {})
+            .await?
+            .into_inner())
     }
 
     /// Starts an episode with a server-made id.
@@ -84,10 +98,17 @@ impl PolicyClient {
     }
 
     /// Starts an episode with the caller's id (`ALREADY_EXISTS` if that id is live).
-    pub async fn start_episode_with_id(&mut self, instruction: &str, episode_id: &str) -> Result<Episode, Status> {
+    pub async fn start_episode_with_id(
+        &mut self,
+        instruction: &str,
+        episode_id: &str,
+    ) -> Result<Episode, Status> {
         let resp = self
             .inner
-            .start_episode(StartEpisodeRequest { instruction: instruction.to_string(), episode_id: episode_id.to_string() })
+            .start_episode(StartEpisodeRequest {
+                instruction: instruction.to_string(),
+                episode_id: episode_id.to_string(),
+            })
             .await?
             .into_inner();
         Ok(Episode {
@@ -127,7 +148,11 @@ impl Episode {
     /// Sends the next step; on `UNAVAILABLE` waits and resends the same step (with backoff),
     /// up to the retry policy's attempts.
     pub async fn act(&mut self, observation: Observation) -> Result<ActResponse, Status> {
-        let req = ActRequest { episode_id: self.id.clone(), step: self.next_step, observation: Some(observation) };
+        let req = ActRequest {
+            episode_id: self.id.clone(),
+            step: self.next_step,
+            observation: Some(observation),
+        };
         let mut backoff = self.retry.first_backoff;
         let mut attempt = 1;
         loop {
@@ -136,7 +161,9 @@ impl Episode {
                     self.next_step += 1;
                     return Ok(resp.into_inner());
                 }
-                Err(status) if status.code() == Code::Unavailable && attempt < self.retry.attempts => {
+                Err(status)
+                    if status.code() == Code::Unavailable && attempt < self.retry.attempts =>
+                {
                     tracing::debug!(episode_id = %self.id, step = req.step, attempt, "act unavailable; retrying");
                     tokio::time::sleep(backoff).await;
                     backoff = (backoff * 2).min(self.retry.max_backoff);
@@ -159,13 +186,28 @@ impl Episode {
     /// Opens a `StreamAct` stream continuing this episode's step numbering.
     pub async fn stream(&mut self) -> Result<EpisodeStream<'_>, Status> {
         let (tx, rx) = mpsc::channel(4);
-        let responses = self.client.stream_act(ReceiverStream::new(rx)).await?.into_inner();
-        Ok(EpisodeStream { episode: self, tx, responses })
+        let responses = self
+            .client
+            .stream_act(ReceiverStream::new(rx))
+            .await?
+            .into_inner();
+        Ok(EpisodeStream {
+            episode: self,
+            tx,
+            responses,
+        })
     }
 
     /// Ends the episode; returns how many steps the server answered (replays not counted).
     pub async fn end(mut self) -> Result<u64, Status> {
-        Ok(self.client.end_episode(EndEpisodeRequest { episode_id: self.id.clone() }).await?.into_inner().steps)
+        Ok(self
+            .client
+            .end_episode(EndEpisodeRequest {
+                episode_id: self.id.clone(),
+            })
+            .await?
+            .into_inner()
+            .steps)
     }
 }
 
@@ -179,8 +221,15 @@ pub struct EpisodeStream<'a> {
 
 impl EpisodeStream<'_> {
     pub async fn act(&mut self, observation: Observation) -> Result<ActResponse, Status> {
-        let req = ActRequest { episode_id: self.episode.id.clone(), step: self.episode.next_step, observation: Some(observation) };
-        self.tx.send(req).await.map_err(|_| Status::unavailable("the stream is closed"))?;
+        let req = ActRequest {
+            episode_id: self.episode.id.clone(),
+            step: self.episode.next_step,
+            observation: Some(observation),
+        };
+        self.tx
+            .send(req)
+            .await
+            .map_err(|_| Status::unavailable("the stream is closed"))?;
         match self.responses.message().await? {
             Some(resp) => {
                 self.episode.next_step += 1;
@@ -193,11 +242,19 @@ impl EpisodeStream<'_> {
 
 /// An HWC RGB8 image without compression.
 pub fn raw_rgb8(height: u32, width: u32, data: Vec<u8>) -> Image {
-    Image { encoding: ImageEncoding::RawRgb8 as i32, height, width, data }
+    Image {
+        encoding: ImageEncoding::RawRgb8 as i32,
+        height,
+        width,
+        data,
+    }
 }
 
 /// An observation from (camera name, image) pairs and a FLOAT32 state vector.
-pub fn observation(images: impl IntoIterator<Item = (String, Image)>, state: &[f32]) -> Observation {
+pub fn observation(
+    images: impl IntoIterator<Item = (String, Image)>,
+    state: &[f32],
+) -> Observation {
     Observation {
         images: images.into_iter().collect(),
         state: Some(Tensor {
@@ -215,5 +272,10 @@ pub fn actions(resp: &ActResponse) -> Option<Vec<f32>> {
     if t.dtype != DType::Float32 as i32 || t.data.len() % 4 != 0 {
         return None;
     }
-    Some(t.data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+    Some(
+        t.data
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect(),
+    )
 }

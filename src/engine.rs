@@ -24,11 +24,19 @@ use crate::session::EpisodeMemory;
 /// What the engine needs from a model: step a batch of episodes, advancing their memories in
 /// place only on success. [`Policy`] is the real one; tests substitute slow or failing fakes.
 pub trait BatchStep: Send + Sync + 'static {
-    fn step_batch(&self, inputs: &[StepInput], memories: &mut [EpisodeMemory]) -> Result<Vec<StepOutput>, PolicyError>;
+    fn step_batch(
+        &self,
+        inputs: &[StepInput],
+        memories: &mut [EpisodeMemory],
+    ) -> Result<Vec<StepOutput>, PolicyError>;
 }
 
 impl BatchStep for Policy {
-    fn step_batch(&self, inputs: &[StepInput], memories: &mut [EpisodeMemory]) -> Result<Vec<StepOutput>, PolicyError> {
+    fn step_batch(
+        &self,
+        inputs: &[StepInput],
+        memories: &mut [EpisodeMemory],
+    ) -> Result<Vec<StepOutput>, PolicyError> {
         self.step(inputs, memories)
     }
 }
@@ -45,13 +53,19 @@ pub struct EngineConfig {
 
 impl Default for EngineConfig {
     fn default() -> Self {
-        EngineConfig { queue_depth: 64, max_batch: 8, threads: 1 }
+        EngineConfig {
+            queue_depth: 64,
+            max_batch: 8,
+            threads: 1,
+        }
     }
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
-    #[error("the compute queue is full ({depth} steps waiting); retry later or lower the request rate")]
+    #[error(
+        "the compute queue is full ({depth} steps waiting); retry later or lower the request rate"
+    )]
     QueueFull { depth: usize },
     #[error("the compute engine has stopped")]
     Stopped,
@@ -87,7 +101,11 @@ pub struct Engine {
 }
 
 impl Engine {
-    pub fn start(model: Arc<dyn BatchStep>, cfg: EngineConfig, metrics: Arc<Metrics>) -> std::io::Result<Self> {
+    pub fn start(
+        model: Arc<dyn BatchStep>,
+        cfg: EngineConfig,
+        metrics: Arc<Metrics>,
+    ) -> std::io::Result<Self> {
         let depth = cfg.queue_depth.max(1);
         let (tx, rx) = sync_channel::<Job>(depth);
         let rx = Arc::new(Mutex::new(rx));
@@ -101,14 +119,27 @@ impl Engine {
                     .spawn(move || worker(model.as_ref(), &rx, max_batch, &metrics))?,
             );
         }
-        Ok(Engine { tx: Some(tx), depth, workers })
+        Ok(Engine {
+            tx: Some(tx),
+            depth,
+            workers,
+        })
     }
 
     /// Queues one step and waits for it. Refuses at once when the queue is full.
-    pub async fn submit(&self, input: StepInput, memory: EpisodeMemory) -> Result<Stepped, EngineError> {
+    pub async fn submit(
+        &self,
+        input: StepInput,
+        memory: EpisodeMemory,
+    ) -> Result<Stepped, EngineError> {
         let tx = self.tx.as_ref().ok_or(EngineError::Stopped)?;
         let (reply, rx) = oneshot::channel();
-        let job = Job { input, memory, enqueued: Instant::now(), reply };
+        let job = Job {
+            input,
+            memory,
+            enqueued: Instant::now(),
+            reply,
+        };
         match tx.try_send(job) {
             Ok(()) => {}
             Err(TrySendError::Full(_)) => return Err(EngineError::QueueFull { depth: self.depth }),
@@ -173,12 +204,22 @@ fn run_batch(model: &dyn BatchStep, batch: Vec<Job>, metrics: &Metrics) {
     metrics.batch_size.observe(n as f64);
     match result {
         Ok(outputs) if outputs.len() == n => {
-            for ((output, memory), (queue_time, reply)) in outputs.into_iter().zip(memories).zip(meta) {
-                let _ = reply.send(Ok(Stepped { output, memory, queue_time, batch_size: n }));
+            for ((output, memory), (queue_time, reply)) in
+                outputs.into_iter().zip(memories).zip(meta)
+            {
+                let _ = reply.send(Ok(Stepped {
+                    output,
+                    memory,
+                    queue_time,
+                    batch_size: n,
+                }));
             }
         }
         Ok(outputs) => {
-            let msg = format!("the policy returned {} outputs for a batch of {n}", outputs.len());
+            let msg = format!(
+                "the policy returned {} outputs for a batch of {n}",
+                outputs.len()
+            );
             for (_, reply) in meta {
                 let _ = reply.send(Err(EngineError::Panicked(msg.clone())));
             }
@@ -192,16 +233,27 @@ fn run_batch(model: &dyn BatchStep, batch: Vec<Job>, metrics: &Metrics) {
             // One bad episode must not fail its batch mates: step each alone. The memories are
             // untouched because the batched call failed.
             tracing::warn!(error = %e, batch = n, "batched step failed; stepping episodes one by one");
-            for ((input, memory), (queue_time, reply)) in inputs.into_iter().zip(memories).zip(meta) {
+            for ((input, memory), (queue_time, reply)) in inputs.into_iter().zip(memories).zip(meta)
+            {
                 let mut one = [memory];
                 let result = guarded_step(model, std::slice::from_ref(&input), &mut one);
                 let [memory] = one;
                 let reply_value = match result {
                     Ok(mut outs) if outs.len() == 1 => match outs.pop() {
-                        Some(output) => Ok(Stepped { output, memory, queue_time, batch_size: 1 }),
-                        None => Err(EngineError::Panicked("the policy returned no output".into())),
+                        Some(output) => Ok(Stepped {
+                            output,
+                            memory,
+                            queue_time,
+                            batch_size: 1,
+                        }),
+                        None => Err(EngineError::Panicked(
+                            "the policy returned no output".into(),
+                        )),
                     },
-                    Ok(outs) => Err(EngineError::Panicked(format!("the policy returned {} outputs for 1 input", outs.len()))),
+                    Ok(outs) => Err(EngineError::Panicked(format!(
+                        "the policy returned {} outputs for 1 input",
+                        outs.len()
+                    ))),
                     Err(e) => Err(e),
                 };
                 let _ = reply.send(reply_value);
@@ -240,40 +292,77 @@ mod tests {
     struct Fake(Duration);
 
     impl BatchStep for Fake {
-        fn step_batch(&self, inputs: &[StepInput], memories: &mut [EpisodeMemory]) -> Result<Vec<StepOutput>, PolicyError> {
+        fn step_batch(
+            &self,
+            inputs: &[StepInput],
+            memories: &mut [EpisodeMemory],
+        ) -> Result<Vec<StepOutput>, PolicyError> {
             std::thread::sleep(self.0);
             if let Some(index) = inputs.iter().position(|i| i.noise_seed == 13) {
-                return Err(PolicyError::Input { index, message: "unlucky".into() });
+                return Err(PolicyError::Input {
+                    index,
+                    message: "unlucky".into(),
+                });
             }
             if inputs.iter().any(|i| i.noise_seed == 99) {
                 panic!("boom");
             }
             for m in memories.iter_mut() {
-                m.push(Tensor::zeros(2, candle_core::DType::F32, &Device::Cpu).map_err(PolicyError::Model)?);
+                m.push(
+                    Tensor::zeros(2, candle_core::DType::F32, &Device::Cpu)
+                        .map_err(PolicyError::Model)?,
+                );
             }
             Ok(inputs
                 .iter()
-                .map(|i| StepOutput { actions: vec![i.noise_seed as f32], timing: StageTimes::default() })
+                .map(|i| StepOutput {
+                    actions: vec![i.noise_seed as f32],
+                    timing: StageTimes::default(),
+                })
                 .collect())
         }
     }
 
     fn input(seed: u64) -> StepInput {
-        StepInput { images: vec![], state: vec![], tokens: vec![], noise_seed: seed }
+        StepInput {
+            images: vec![],
+            state: vec![],
+            tokens: vec![],
+            noise_seed: seed,
+        }
     }
 
     fn engine(delay_ms: u64, cfg: EngineConfig) -> (Arc<Engine>, Arc<Metrics>) {
         let m = Arc::new(Metrics::new(&test_info()).unwrap());
-        (Arc::new(Engine::start(Arc::new(Fake(Duration::from_millis(delay_ms))), cfg, m.clone()).unwrap()), m)
+        (
+            Arc::new(
+                Engine::start(
+                    Arc::new(Fake(Duration::from_millis(delay_ms))),
+                    cfg,
+                    m.clone(),
+                )
+                .unwrap(),
+            ),
+            m,
+        )
     }
 
     #[tokio::test]
     async fn steps_batch_and_fall_back_per_episode() {
-        let (e, m) = engine(20, EngineConfig { queue_depth: 16, max_batch: 8, threads: 1 });
+        let (e, m) = engine(
+            20,
+            EngineConfig {
+                queue_depth: 16,
+                max_batch: 8,
+                threads: 1,
+            },
+        );
         let mut handles = Vec::new();
         for seed in [1u64, 2, 13, 4, 5] {
             let e = e.clone();
-            handles.push(tokio::spawn(async move { e.submit(input(seed), EpisodeMemory::new(2)).await }));
+            handles.push(tokio::spawn(async move {
+                e.submit(input(seed), EpisodeMemory::new(2)).await
+            }));
             tokio::time::sleep(Duration::from_millis(1)).await;
         }
         let mut ok = 0;
@@ -290,13 +379,24 @@ mod tests {
         }
         assert_eq!(ok, 4);
         // The first job runs alone; the others queue behind it and share batches.
-        assert!(m.batch_size.get_sample_count() < 5 + 4, "{}", m.batch_size.get_sample_count());
+        assert!(
+            m.batch_size.get_sample_count() < 5 + 4,
+            "{}",
+            m.batch_size.get_sample_count()
+        );
         assert!(m.batch_size.get_sample_sum() >= 5.0);
     }
 
     #[tokio::test]
     async fn full_queue_is_refused_and_panics_are_contained() {
-        let (e, _) = engine(100, EngineConfig { queue_depth: 1, max_batch: 1, threads: 1 });
+        let (e, _) = engine(
+            100,
+            EngineConfig {
+                queue_depth: 1,
+                max_batch: 1,
+                threads: 1,
+            },
+        );
         let e1 = e.clone();
         let first = tokio::spawn(async move { e1.submit(input(99), EpisodeMemory::new(1)).await });
         tokio::time::sleep(Duration::from_millis(20)).await; // first is computing
@@ -304,8 +404,13 @@ mod tests {
         let second = tokio::spawn(async move { e2.submit(input(2), EpisodeMemory::new(1)).await });
         tokio::time::sleep(Duration::from_millis(20)).await; // second waits in the queue
         let third = e.submit(input(3), EpisodeMemory::new(1)).await;
-        assert!(matches!(third, Err(EngineError::QueueFull { depth: 1 })), "{third:?}");
-        assert!(matches!(first.await.unwrap(), Err(EngineError::Panicked(m)) if m.contains("boom")));
+        assert!(
+            matches!(third, Err(EngineError::QueueFull { depth: 1 })),
+            "{third:?}"
+        );
+        assert!(
+            matches!(first.await.unwrap(), Err(EngineError::Panicked(m)) if m.contains("boom"))
+        );
         let second = second.await.unwrap().unwrap();
         assert!(second.queue_time >= Duration::from_millis(30));
         // The worker survived the panic.

@@ -6,7 +6,8 @@ use clap::Parser;
 
 /// Counts every allocation so each step can report its peak memory (`hamlet_act_peak_memory_bytes`).
 #[global_allocator]
-static ALLOCATOR: hamlet::metrics::alloc::CountingAllocator = hamlet::metrics::alloc::CountingAllocator;
+static ALLOCATOR: hamlet::metrics::alloc::CountingAllocator =
+    hamlet::metrics::alloc::CountingAllocator;
 
 fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()

@@ -24,10 +24,23 @@ use prometheus::{
 use tokio::net::TcpListener;
 
 /// Stages of `hamlet_act_duration_seconds`, in the order of a request's life.
-pub const STAGES: [&str; 6] = ["queue", "decode", "backbone", "memory", "action_head", "total"];
+pub const STAGES: [&str; 6] = [
+    "queue",
+    "decode",
+    "backbone",
+    "memory",
+    "action_head",
+    "total",
+];
 
 /// The RPCs of `hamlet.v1.PolicyService` (the `method` label of `hamlet_requests_total`).
-pub const METHODS: [&str; 5] = ["GetMetadata", "StartEpisode", "Act", "EndEpisode", "StreamAct"];
+pub const METHODS: [&str; 5] = [
+    "GetMetadata",
+    "StartEpisode",
+    "Act",
+    "EndEpisode",
+    "StreamAct",
+];
 
 /// Why an episode left the store (`hamlet_episodes_ended_total{reason}`).
 pub const END_REASONS: [&str; 3] = ["ended", "expired", "evicted"];
@@ -82,10 +95,16 @@ impl Metrics {
             .buckets(exponential_buckets(4096.0, 2.0, 23)?),
         )?;
         let requests = IntCounterVec::new(
-            Opts::new("hamlet_requests_total", "gRPC requests answered, by method and status code (StreamAct counts each message)"),
+            Opts::new(
+                "hamlet_requests_total",
+                "gRPC requests answered, by method and status code (StreamAct counts each message)",
+            ),
             &["method", "code"],
         )?;
-        let episodes_active = IntGauge::new("hamlet_episodes_active", "Episodes currently held in the session store")?;
+        let episodes_active = IntGauge::new(
+            "hamlet_episodes_active",
+            "Episodes currently held in the session store",
+        )?;
         let episodes_ended = IntCounterVec::new(
             Opts::new("hamlet_episodes_ended_total", "Episodes removed from the store, by reason: ended by the client, expired after the idle TTL, evicted at capacity"),
             &["reason"],
@@ -95,11 +114,17 @@ impl Metrics {
             "Bytes held by all live episodes' history windows",
         )?;
         let batch_size = Histogram::with_opts(
-            HistogramOpts::new("hamlet_batch_size", "Episodes stepped together in one policy call")
-                .buckets(vec![1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0]),
+            HistogramOpts::new(
+                "hamlet_batch_size",
+                "Episodes stepped together in one policy call",
+            )
+            .buckets(vec![1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0]),
         )?;
         let model_info = IntGaugeVec::new(
-            Opts::new("hamlet_model_info", "The served model; the value is always 1"),
+            Opts::new(
+                "hamlet_model_info",
+                "The served model; the value is always 1",
+            ),
             &[
                 "model_name",
                 "memory_mode",
@@ -158,11 +183,15 @@ impl Metrics {
     }
 
     pub fn observe_stage(&self, stage: &str, d: Duration) {
-        self.act_duration.with_label_values(&[stage]).observe(d.as_secs_f64());
+        self.act_duration
+            .with_label_values(&[stage])
+            .observe(d.as_secs_f64());
     }
 
     pub fn count_request(&self, method: &str, code: tonic::Code) {
-        self.requests.with_label_values(&[method, code_name(code)]).inc();
+        self.requests
+            .with_label_values(&[method, code_name(code)])
+            .inc();
     }
 
     pub fn count_ended(&self, reason: &str) {
@@ -233,7 +262,10 @@ pub async fn serve_metrics(
                 let metrics = metrics.clone();
                 async move { Ok::<_, Infallible>(metrics_response(&req, &metrics)) }
             });
-            if let Err(e) = http1::Builder::new().serve_connection(TokioIo::new(stream), service).await {
+            if let Err(e) = http1::Builder::new()
+                .serve_connection(TokioIo::new(stream), service)
+                .await
+            {
                 tracing::debug!(error = %e, "metrics connection ended with an error");
             }
         });
@@ -253,11 +285,16 @@ fn metrics_response<B>(req: &Request<B>, metrics: &Metrics) -> Response<Full<Byt
         );
         r
     } else {
-        let mut r = Response::new(Full::new(Bytes::from_static(b"not found; metrics are at /metrics\n")));
+        let mut r = Response::new(Full::new(Bytes::from_static(
+            b"not found; metrics are at /metrics\n",
+        )));
         *r.status_mut() = StatusCode::NOT_FOUND;
         r
     };
-    resp.headers_mut().insert(hyper::header::CACHE_CONTROL, hyper::header::HeaderValue::from_static("no-store"));
+    resp.headers_mut().insert(
+        hyper::header::CACHE_CONTROL,
+        hyper::header::HeaderValue::from_static("no-store"),
+    );
     resp
 }
 
@@ -293,12 +330,17 @@ mod tests {
             "hamlet_batch_size",
             "hamlet_model_info",
         ] {
-            assert!(text.contains(&format!("# HELP {name} ")), "{name} missing:\n{text}");
+            assert!(
+                text.contains(&format!("# HELP {name} ")),
+                "{name} missing:\n{text}"
+            );
         }
         assert!(text.contains("stage=\"action_head\""));
         assert!(text.contains("model_name=\"test-model\""));
         m.count_request("Act", tonic::Code::InvalidArgument);
-        assert!(m.render().contains("hamlet_requests_total{code=\"INVALID_ARGUMENT\",method=\"Act\"} 1"));
+        assert!(m
+            .render()
+            .contains("hamlet_requests_total{code=\"INVALID_ARGUMENT\",method=\"Act\"} 1"));
     }
 
     #[tokio::test]
@@ -313,7 +355,11 @@ mod tests {
         }));
         for (path, want) in [("/metrics", "200 OK"), ("/other", "404 Not Found")] {
             let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
-            s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes()).await.unwrap();
+            s.write_all(
+                format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes(),
+            )
+            .await
+            .unwrap();
             let mut out = String::new();
             s.read_to_string(&mut out).await.unwrap();
             assert!(out.contains(want), "{path}: {out}");

@@ -26,7 +26,16 @@ fn reads_a_recorded_dataset() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("pnp_twice");
     let status = Command::new("python3")
-        .args(["-m", "hamlet_sim.record", "--task", "PickPlaceTwice", "--episodes", "2", "--quiet", "--out"])
+        .args([
+            "-m",
+            "hamlet_sim.record",
+            "--task",
+            "PickPlaceTwice",
+            "--episodes",
+            "2",
+            "--quiet",
+            "--out",
+        ])
         .arg(&out)
         .current_dir(&clients)
         .status()
@@ -36,23 +45,46 @@ fn reads_a_recorded_dataset() {
     let d = LeRobotDataset::open(&out).unwrap();
     let cfg = PolicyConfig::tiny();
     assert_eq!(d.episodes().len(), 2);
-    assert_eq!((d.state_dim(), d.action_dim()), (cfg.embodiment.state_dim, cfg.embodiment.action_dim));
+    assert_eq!(
+        (d.state_dim(), d.action_dim()),
+        (cfg.embodiment.state_dim, cfg.embodiment.action_dim)
+    );
     let instruction = d.instruction(0, 0).to_string();
-    assert!(cfg.embodiment.instructions.contains(&instruction), "{instruction:?} is not a simulator instruction");
+    assert!(
+        cfg.embodiment.instructions.contains(&instruction),
+        "{instruction:?} is not a simulator instruction"
+    );
 
     // the recorder's per-episode statistics agree with ours
     let text = std::fs::read_to_string(out.join("meta/episodes_stats.jsonl")).unwrap();
     let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
     let ours = compute_stats(&[d.clone()]).unwrap();
-    let ep0 = hamlet::data::feature_stats((0..d.episodes()[0].len()).map(|f| d.episodes()[0].state(f)), d.state_dim());
-    for (i, m) in first["stats"]["observation.state"]["mean"].as_array().unwrap().iter().enumerate() {
-        assert!((m.as_f64().unwrap() as f32 - ep0.mean[i]).abs() < 1e-4, "state mean {i}");
+    let ep0 = hamlet::data::feature_stats(
+        (0..d.episodes()[0].len()).map(|f| d.episodes()[0].state(f)),
+        d.state_dim(),
+    );
+    for (i, m) in first["stats"]["observation.state"]["mean"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+    {
+        assert!(
+            (m.as_f64().unwrap() as f32 - ep0.mean[i]).abs() < 1e-4,
+            "state mean {i}"
+        );
     }
     assert_eq!(ours.state.mean.len(), 4);
 
     let m = MultiDataset::new(vec![d], SampleConfig::from_policy(&cfg)).unwrap();
     let last = m.datasets()[0].episodes()[1].len() - 1;
-    let s = m.sample(FrameRef { dataset: 0, episode: 1, frame: last }).unwrap();
+    let s = m
+        .sample(FrameRef {
+            dataset: 0,
+            episode: 1,
+            frame: last,
+        })
+        .unwrap();
     assert_eq!(s.images.len(), 4);
     assert_eq!(s.images[3][0].dimensions(), (64, 64));
     assert_eq!(s.action_is_pad.iter().filter(|p| **p).count(), 15);

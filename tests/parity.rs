@@ -26,7 +26,11 @@ fn every_component_matches_the_numpy_reference() {
     let names: Vec<&str> = reports.iter().map(|r| r.component).collect();
     assert_eq!(names, ["memory", "action_head", "backbone"]);
     for r in &reports {
-        assert!(r.passed, "{} differs from the NumPy reference: {r:?}", r.component);
+        assert!(
+            r.passed,
+            "{} differs from the NumPy reference: {r:?}",
+            r.component
+        );
         assert!(r.max_abs_error.is_finite());
     }
 }
@@ -47,7 +51,11 @@ fn a_perturbed_reference_fails() {
     let reports = check_parity(&ckpt, &reference, DEFAULT_TOLERANCE).unwrap();
     assert_eq!(reports.len(), 3);
     for r in &reports {
-        assert!(!r.passed, "{} should fail against a perturbed reference: {r:?}", r.component);
+        assert!(
+            !r.passed,
+            "{} should fail against a perturbed reference: {r:?}",
+            r.component
+        );
         assert!(r.max_rel_error > 5e-4 && r.max_rel_error < 2e-3, "{r:?}");
     }
 }
@@ -55,8 +63,10 @@ fn a_perturbed_reference_fails() {
 #[test]
 fn a_reference_with_only_the_memory_module_checks_just_that() {
     let (ckpt, reference) = load();
-    let only: HashMap<String, Tensor> =
-        reference.into_iter().filter(|(k, _)| k.starts_with("memory.")).collect();
+    let only: HashMap<String, Tensor> = reference
+        .into_iter()
+        .filter(|(k, _)| k.starts_with("memory."))
+        .collect();
     let reports = check_parity(&ckpt, &only, DEFAULT_TOLERANCE).unwrap();
     assert_eq!(reports.len(), 1);
     assert!(reports[0].passed);
@@ -66,6 +76,8 @@ fn a_reference_with_only_the_memory_module_checks_just_that() {
 fn an_incomplete_reference_names_the_missing_tensor() {
     let (ckpt, mut reference) = load();
     reference.remove("action_head.input.noise");
-    let err = check_parity(&ckpt, &reference, DEFAULT_TOLERANCE).unwrap_err().to_string();
+    let err = check_parity(&ckpt, &reference, DEFAULT_TOLERANCE)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("action_head.input.noise"), "{err}");
 }

@@ -44,7 +44,10 @@ async fn a_whole_episode() {
         assert_eq!(r.step, t);
         assert_eq!(r.episode_id, ep.id());
         assert!(!r.replayed);
-        assert_eq!(r.history_filled as u64, (t + 1).min(m.history_length as u64));
+        assert_eq!(
+            r.history_filled as u64,
+            (t + 1).min(m.history_length as u64)
+        );
         let a = r.actions.as_ref().unwrap();
         assert_eq!(a.shape, vec![m.action_horizon as i64, m.action_dim as i64]);
         let v = actions(&r).unwrap();
@@ -74,14 +77,22 @@ async fn retries_replay_identical_bytes_and_leave_memory_alone() {
         let first = ep.act(frame(&m, t)).await.unwrap();
         for _ in 0..2 {
             let again = raw
-                .act(ActRequest { episode_id: "replay".into(), step: t, observation: Some(frame(&m, t)) })
+                .act(ActRequest {
+                    episode_id: "replay".into(),
+                    step: t,
+                    observation: Some(frame(&m, t)),
+                })
                 .await
                 .unwrap()
                 .into_inner();
             assert!(again.replayed);
             let mut unflagged = again.clone();
             unflagged.replayed = false;
-            assert_eq!(unflagged.encode_to_vec(), first.encode_to_vec(), "step {t}: replay differs");
+            assert_eq!(
+                unflagged.encode_to_vec(),
+                first.encode_to_vec(),
+                "step {t}: replay differs"
+            );
         }
         with_retries.push(actions(&first).unwrap());
     }
@@ -103,7 +114,11 @@ async fn conflicts_and_gaps_name_the_expected_step() {
     let m = meta(&mut c).await;
     let mut raw = c.raw();
     let mut ep = c.start_episode_with_id(INSTR, "gaps").await.unwrap();
-    let act = |step: u64, seed: u64| ActRequest { episode_id: "gaps".into(), step, observation: Some(frame(&m, seed)) };
+    let act = |step: u64, seed: u64| ActRequest {
+        episode_id: "gaps".into(),
+        step,
+        observation: Some(frame(&m, seed)),
+    };
 
     let e = raw.act(act(1, 1)).await.unwrap_err();
     assert_eq!(e.code(), Code::FailedPrecondition);
@@ -112,7 +127,11 @@ async fn conflicts_and_gaps_name_the_expected_step() {
     ep.act(frame(&m, 0)).await.unwrap();
     let e = raw.act(act(0, 99)).await.unwrap_err();
     assert_eq!(e.code(), Code::FailedPrecondition);
-    assert!(e.message().contains("different observation") && e.message().contains("expected step 1"), "{}", e.message());
+    assert!(
+        e.message().contains("different observation") && e.message().contains("expected step 1"),
+        "{}",
+        e.message()
+    );
     for bad in [2u64, 7, u64::MAX] {
         let e = raw.act(act(bad, 1)).await.unwrap_err();
         assert_eq!(e.code(), Code::FailedPrecondition);
@@ -138,7 +157,10 @@ async fn concurrent_episodes_match_sequential_ones() {
 
     async fn run(c: PolicyClient, m: PolicyMetadata, i: usize) -> Vec<Vec<f32>> {
         let mut c = c;
-        let mut ep = c.start_episode_with_id(&instruction(i), &format!("ep-{i}")).await.unwrap();
+        let mut ep = c
+            .start_episode_with_id(&instruction(i), &format!("ep-{i}"))
+            .await
+            .unwrap();
         let mut out = Vec::new();
         for t in 0..STEPS {
             out.push(actions(&ep.act(frame(&m, 1000 * i as u64 + t)).await.unwrap()).unwrap());
@@ -147,7 +169,9 @@ async fn concurrent_episodes_match_sequential_ones() {
         out
     }
 
-    let tasks: Vec<_> = (0..N).map(|i| tokio::spawn(run(c.clone(), m.clone(), i))).collect();
+    let tasks: Vec<_> = (0..N)
+        .map(|i| tokio::spawn(run(c.clone(), m.clone(), i)))
+        .collect();
     let mut concurrent = Vec::new();
     for t in tasks {
         concurrent.push(t.await.unwrap());
@@ -164,7 +188,10 @@ async fn concurrent_episodes_match_sequential_ones() {
     }
     eprintln!("largest relative difference, concurrent vs sequential: {worst:e}");
     // Batched and single steps may sum in a different order: allow float rounding only.
-    assert!(worst <= 1e-4, "concurrent and sequential actions differ by {worst}");
+    assert!(
+        worst <= 1e-4,
+        "concurrent and sequential actions differ by {worst}"
+    );
     let text = server.metrics().await;
     assert!(server_support::metric(&text, "hamlet_batch_size_count") > 0.0);
     server.stop().await.unwrap();
@@ -199,16 +226,25 @@ async fn stream_act_answers_like_unary_act() {
     // Mixed: unary, then a stream continuing the numbering, then unary again.
     let mut ep = c.start_episode_with_id(INSTR, "stream").await.unwrap();
     for t in 0..2 {
-        assert_eq!(ep.act(frame(&m, t)).await.unwrap().actions, unary[t as usize].actions);
+        assert_eq!(
+            ep.act(frame(&m, t)).await.unwrap().actions,
+            unary[t as usize].actions
+        );
     }
     {
         let mut s = ep.stream().await.unwrap();
         for t in 2..4 {
-            assert_eq!(s.act(frame(&m, t)).await.unwrap().actions, unary[t as usize].actions);
+            assert_eq!(
+                s.act(frame(&m, t)).await.unwrap().actions,
+                unary[t as usize].actions
+            );
         }
     }
     for t in 4..6 {
-        assert_eq!(ep.act(frame(&m, t)).await.unwrap().actions, unary[t as usize].actions);
+        assert_eq!(
+            ep.act(frame(&m, t)).await.unwrap().actions,
+            unary[t as usize].actions
+        );
     }
 
     // An error ends the stream with its status; the episode carries on.
@@ -227,21 +263,37 @@ async fn stream_act_answers_like_unary_act() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_retry_racing_its_original_is_answered_once() {
     let p = policy();
-    let server = TestServer::start_with(p.clone(), std::sync::Arc::new(Slow(p, Duration::from_millis(200))), opts()).await;
+    let server = TestServer::start_with(
+        p.clone(),
+        std::sync::Arc::new(Slow(p, Duration::from_millis(200))),
+        opts(),
+    )
+    .await;
     let mut c = server.client().await;
     let m = meta(&mut c).await;
     let _ep = c.start_episode_with_id(INSTR, "race").await.unwrap();
-    let req = ActRequest { episode_id: "race".into(), step: 0, observation: Some(frame(&m, 0)) };
+    let req = ActRequest {
+        episode_id: "race".into(),
+        step: 0,
+        observation: Some(frame(&m, 0)),
+    };
     let (mut r1, mut r2) = (c.raw(), c.raw());
     let (q1, q2) = (req.clone(), req.clone());
     let a = tokio::spawn(async move { r1.act(q1).await });
     tokio::time::sleep(Duration::from_millis(50)).await;
     let b = tokio::spawn(async move { r2.act(q2).await });
-    let (a, b) = (a.await.unwrap().unwrap().into_inner(), b.await.unwrap().unwrap().into_inner());
+    let (a, b) = (
+        a.await.unwrap().unwrap().into_inner(),
+        b.await.unwrap().unwrap().into_inner(),
+    );
     assert!(!a.replayed && b.replayed);
     assert_eq!(a.actions, b.actions);
     let mut raw = c.raw();
-    let next = raw.act(ActRequest { step: 1, ..req }).await.unwrap().into_inner();
+    let next = raw
+        .act(ActRequest { step: 1, ..req })
+        .await
+        .unwrap()
+        .into_inner();
     assert_eq!(next.history_filled, 2.min(m.history_length));
     server.stop().await.unwrap();
 }

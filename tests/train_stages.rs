@@ -25,9 +25,16 @@ use hamlet::train::{evaluate, train, Stage, TrainArgs, TrainerState};
 fn datasets(root: &Path) -> Vec<PathBuf> {
     let a = root.join("pick");
     let b = root.join("swap");
-    let eps_a: Vec<_> = (0..2).map(|i| synthetic_episode("pick the cube", 24, i as f32)).collect();
+    let eps_a: Vec<_> = (0..2)
+        .map(|i| synthetic_episode("pick the cube", 24, i as f32))
+        .collect();
     write_dataset(&a, 10.0, &eps_a).expect("write dataset a");
-    write_dataset(&b, 10.0, &[synthetic_episode("swap the two cubes", 28, 5.0)]).expect("write dataset b");
+    write_dataset(
+        &b,
+        10.0,
+        &[synthetic_episode("swap the two cubes", 28, 5.0)],
+    )
+    .expect("write dataset b");
     vec![a, b]
 }
 
@@ -35,7 +42,15 @@ fn datasets(root: &Path) -> Vec<PathBuf> {
 /// d = 64, one layer per part, horizon 4 (so history stride and TCL gap are 4), T = 3.
 fn small_config() -> PolicyConfig {
     let mut cfg = PolicyConfig::tiny();
-    cfg.vision = VisionConfig { image_size: 32, patch_size: 16, hidden_size: 32, num_layers: 1, num_heads: 2, intermediate_size: 64, layer_norm_eps: 1e-6 };
+    cfg.vision = VisionConfig {
+        image_size: 32,
+        patch_size: 16,
+        hidden_size: 32,
+        num_layers: 1,
+        num_heads: 2,
+        intermediate_size: 64,
+        layer_norm_eps: 1e-6,
+    };
     cfg.language = LanguageConfig {
         vocab_size: 32,
         hidden_size: 64,
@@ -71,7 +86,10 @@ fn small_config() -> PolicyConfig {
 /// trained base checkpoint as the --init of later stages.
 fn init_checkpoint(dir: &Path, data: &[PathBuf]) -> PathBuf {
     let mut ckpt = Checkpoint::random_init(&small_config(), 11).expect("random init");
-    let ds: Vec<LeRobotDataset> = data.iter().map(|d| LeRobotDataset::open(d).expect("open")).collect();
+    let ds: Vec<LeRobotDataset> = data
+        .iter()
+        .map(|d| LeRobotDataset::open(d).expect("open"))
+        .collect();
     ckpt.stats = hamlet::data::compute_stats(&ds).expect("stats");
     let out = dir.join("init");
     ckpt.save(&out).expect("save init");
@@ -89,7 +107,12 @@ fn args(data: &[PathBuf], out: PathBuf, steps: u64, batch: usize, lr: f64) -> Tr
 }
 
 fn bits(t: &Tensor) -> Vec<u32> {
-    t.flatten_all().and_then(|t| t.to_vec1::<f32>()).expect("f32 tensor").into_iter().map(f32::to_bits).collect()
+    t.flatten_all()
+        .and_then(|t| t.to_vec1::<f32>())
+        .expect("f32 tensor")
+        .into_iter()
+        .map(f32::to_bits)
+        .collect()
 }
 
 fn tensors(dir: &Path) -> HashMap<String, Tensor> {
@@ -108,7 +131,10 @@ fn assert_frozen(stage: Stage, before: &HashMap<String, Tensor>, after: &HashMap
             frozen += 1;
         }
     }
-    assert!(frozen > 0 && moved > 0, "{stage}: {frozen} frozen, {moved} trained tensors moved");
+    assert!(
+        frozen > 0 && moved > 0,
+        "{stage}: {frozen} frozen, {moved} trained tensors moved"
+    );
 }
 
 /// Loads the checkpoint as served and steps one episode twice.
@@ -123,9 +149,18 @@ fn serve_two_steps(dir: &Path, mode: MemoryMode) {
             .embodiment
             .cameras
             .iter()
-            .map(|c| Rgb8Image { height: c.height, width: c.width, data: vec![(step * 40) as u8; (c.height * c.width * 3) as usize] })
+            .map(|c| Rgb8Image {
+                height: c.height,
+                width: c.width,
+                data: vec![(step * 40) as u8; (c.height * c.width * 3) as usize],
+            })
             .collect();
-        let input = StepInput { images, state: vec![1.0, 0.0, 0.0, 0.0], tokens: tokens.clone(), noise_seed: step };
+        let input = StepInput {
+            images,
+            state: vec![1.0, 0.0, 0.0, 0.0],
+            tokens: tokens.clone(),
+            noise_seed: step,
+        };
         let out = policy.step(&[input], &mut memory).expect("step");
         let k = policy.config().action_head.action_horizon;
         assert_eq!(out[0].actions.len(), k * 4);
@@ -138,13 +173,20 @@ fn base_lowers_the_flow_matching_loss_and_serves_single_frame() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let data = datasets(tmp.path());
     let config = tmp.path().join("config.json");
-    std::fs::write(&config, serde_json::to_string(&small_config()).expect("json")).expect("write config");
+    std::fs::write(
+        &config,
+        serde_json::to_string(&small_config()).expect("json"),
+    )
+    .expect("write config");
     let out = tmp.path().join("base");
     let mut a = args(&data, out.clone(), 60, 8, 3e-3);
     a.config = config.display().to_string();
     a.checkpoint_every = 0;
     let report = train(Stage::Base, &a).expect("train base");
-    assert_eq!((report.steps, report.memory_mode), (60, MemoryMode::SingleFrame));
+    assert_eq!(
+        (report.steps, report.memory_mode),
+        (60, MemoryMode::SingleFrame)
+    );
     eprintln!("{}", report.summary());
 
     // The same fixed batches, noise and times before and after.
@@ -152,8 +194,12 @@ fn base_lowers_the_flow_matching_loss_and_serves_single_frame() {
     let mut start = Checkpoint::random_init(&small_config(), 3).expect("init");
     start.stats = Checkpoint::load(&out).expect("load").stats;
     start.save(&init).expect("save");
-    let before = evaluate(Stage::Base, &init, &data, 4, 8, 99).expect("eval init").loss;
-    let after = evaluate(Stage::Base, &out, &data, 4, 8, 99).expect("eval trained").loss;
+    let before = evaluate(Stage::Base, &init, &data, 4, 8, 99)
+        .expect("eval init")
+        .loss;
+    let after = evaluate(Stage::Base, &out, &data, 4, 8, 99)
+        .expect("eval trained")
+        .loss;
     eprintln!("base: eval loss {before:.4} → {after:.4}");
     assert!(after < 0.9 * before, "base loss {before} → {after}");
     let state = TrainerState::load(&out).expect("state");
@@ -176,8 +222,12 @@ fn hamlet_trains_memory_and_head_only_and_serves_with_memory() {
     assert_eq!(report.cached_frames, 76);
     assert_eq!(report.memory_mode, MemoryMode::Hamlet);
     assert_frozen(Stage::Hamlet, &tensors(&init), &tensors(&out));
-    let before = evaluate(Stage::Hamlet, &init, &data, 4, 8, 99).expect("eval init").loss;
-    let after = evaluate(Stage::Hamlet, &out, &data, 4, 8, 99).expect("eval trained").loss;
+    let before = evaluate(Stage::Hamlet, &init, &data, 4, 8, 99)
+        .expect("eval init")
+        .loss;
+    let after = evaluate(Stage::Hamlet, &out, &data, 4, 8, 99)
+        .expect("eval trained")
+        .loss;
     eprintln!("hamlet: eval loss {before:.4} → {after:.4}");
     assert!(after < 0.8 * before, "hamlet loss {before} → {after}");
     serve_two_steps(&out, MemoryMode::Hamlet);
@@ -197,9 +247,17 @@ fn tcl_separates_positives_from_negatives_with_the_backbone_frozen() {
     let before = evaluate(Stage::Tcl, &init, &data, 4, 8, 99).expect("eval init");
     let after = evaluate(Stage::Tcl, &out, &data, 4, 8, 99).expect("eval trained");
     eprintln!("tcl: before {before:?}\ntcl: after {after:?}");
-    assert!(after.loss < before.loss, "tcl loss {} → {}", before.loss, after.loss);
+    assert!(
+        after.loss < before.loss,
+        "tcl loss {} → {}",
+        before.loss,
+        after.loss
+    );
     let (pos, neg) = (after.metrics["pos_sim"], after.metrics["neg_sim"]);
-    assert!(pos > neg, "positive similarity {pos} must exceed negative {neg}");
+    assert!(
+        pos > neg,
+        "positive similarity {pos} must exceed negative {neg}"
+    );
     let margin = |m: &std::collections::BTreeMap<String, f64>| m["pos_sim"] - m["neg_sim"];
     assert!(margin(&after.metrics) > margin(&before.metrics));
     // A TCL checkpoint serves single-frame (its memory module is untrained).
@@ -237,15 +295,34 @@ fn resume_continues_bit_for_bit() {
         let (x, y) = (tensors(&straight), tensors(&split));
         assert_eq!(x.len(), y.len());
         for (name, t) in &x {
-            assert_eq!(bits(t), bits(&y[name]), "{stage}: {name} differs after resume");
+            assert_eq!(
+                bits(t),
+                bits(&y[name]),
+                "{stage}: {name} differs after resume"
+            );
         }
-        let (sx, sy) = (TrainerState::load(&straight).expect("state"), TrainerState::load(&split).expect("state"));
+        let (sx, sy) = (
+            TrainerState::load(&straight).expect("state"),
+            TrainerState::load(&split).expect("state"),
+        );
         assert_eq!(sx.log, sy.log, "{stage}: loss histories differ");
-        let ox = candle_core::safetensors::load(straight.join("optimizer.safetensors"), &candle_core::Device::Cpu).expect("opt");
-        let oy = candle_core::safetensors::load(split.join("optimizer.safetensors"), &candle_core::Device::Cpu).expect("opt");
+        let ox = candle_core::safetensors::load(
+            straight.join("optimizer.safetensors"),
+            &candle_core::Device::Cpu,
+        )
+        .expect("opt");
+        let oy = candle_core::safetensors::load(
+            split.join("optimizer.safetensors"),
+            &candle_core::Device::Cpu,
+        )
+        .expect("opt");
         for (name, t) in &ox {
             if t.dtype() == candle_core::DType::F32 {
-                assert_eq!(bits(t), bits(&oy[name]), "{stage}: optimizer {name} differs");
+                assert_eq!(
+                    bits(t),
+                    bits(&oy[name]),
+                    "{stage}: optimizer {name} differs"
+                );
             }
         }
     }
@@ -274,7 +351,9 @@ fn mistakes_are_named() {
     let data = datasets(tmp.path());
     let init = init_checkpoint(tmp.path(), &data);
     let out = tmp.path().join("run");
-    let err = train(Stage::Tcl, &args(&data, out.clone(), 2, 4, 1e-3)).unwrap_err().to_string();
+    let err = train(Stage::Tcl, &args(&data, out.clone(), 2, 4, 1e-3))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("--init"), "{err}");
 
     let mut a = args(&data, out.clone(), 2, 4, 1e-3);
@@ -282,12 +361,18 @@ fn mistakes_are_named() {
     a.stop_at = Some(1);
     train(Stage::Hamlet, &a).expect("one step");
     let err = train(Stage::Hamlet, &a).unwrap_err().to_string();
-    assert!(err.contains("--resume") && err.contains("trainer_state.json"), "{err}");
+    assert!(
+        err.contains("--resume") && err.contains("trainer_state.json"),
+        "{err}"
+    );
     let mut b = a.clone();
     b.resume = true;
     b.lr = Some(5e-4);
     let err = train(Stage::Hamlet, &b).unwrap_err().to_string();
-    assert!(err.contains("--lr 0.0005") && err.contains("saved: 0.001"), "{err}");
+    assert!(
+        err.contains("--lr 0.0005") && err.contains("saved: 0.001"),
+        "{err}"
+    );
     let mut c = a.clone();
     c.resume = true;
     let err = train(Stage::Base, &c).unwrap_err().to_string();
@@ -295,11 +380,19 @@ fn mistakes_are_named() {
 
     // An instruction outside a checkpoint's closed vocabulary names the tokenizer file.
     let odd = tmp.path().join("odd");
-    write_dataset(&odd, 10.0, &[synthetic_episode("juggle the spheres", 20, 0.0)]).expect("write");
+    write_dataset(
+        &odd,
+        10.0,
+        &[synthetic_episode("juggle the spheres", 20, 0.0)],
+    )
+    .expect("write");
     let mut d = args(&[odd], tmp.path().join("odd-run"), 2, 4, 1e-3);
     d.init = a.init.clone();
     let err = train(Stage::Hamlet, &d).unwrap_err().to_string();
-    assert!(err.contains("tokenizer.json") && err.contains("juggle"), "{err}");
+    assert!(
+        err.contains("tokenizer.json") && err.contains("juggle"),
+        "{err}"
+    );
 }
 
 /// Steps per second of every stage on hamlet-tiny at batch 16 (printed, not asserted).
@@ -310,10 +403,15 @@ fn measure_steps_per_second() {
     let root = tmp.path();
     // 4 episodes of 100 frames: 400 frames, in the range of one simulator task's demonstrations.
     let dir = root.join("pick");
-    let eps: Vec<_> = (0..4).map(|i| synthetic_episode(hamlet::model::config::SIM_INSTRUCTIONS[0], 100, i as f32)).collect();
+    let eps: Vec<_> = (0..4)
+        .map(|i| synthetic_episode(hamlet::model::config::SIM_INSTRUCTIONS[0], 100, i as f32))
+        .collect();
     write_dataset(&dir, 10.0, &eps).expect("write");
     let data = vec![dir];
-    let steps: u64 = std::env::var("HAMLET_MEASURE_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
+    let steps: u64 = std::env::var("HAMLET_MEASURE_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10);
     let base = root.join("base");
     let mut a = args(&data, base.clone(), steps, 16, 1e-4);
     a.checkpoint_every = 0;

@@ -13,7 +13,10 @@ use clap::Args;
 use serde::Serialize;
 
 use super::stats::{ratio, Summary};
-use super::{human_bytes, load_checkpoint, progress_bar, round_robin, with_history_length, ByteUnit, MachineInfo, Sample, Workload};
+use super::{
+    human_bytes, load_checkpoint, progress_bar, round_robin, with_history_length, ByteUnit,
+    MachineInfo, Sample, Workload,
+};
 use crate::model::config::MemoryMode;
 use crate::model::policy::Policy;
 
@@ -75,16 +78,54 @@ pub struct PaperRow {
 
 /// The paper's Table 4, transcribed from `hamlet-paper.tex` (`tab:efficiency`).
 pub const PAPER_TABLE: [PaperRow; 5] = [
-    PaperRow { memory_mode: MemoryMode::SingleFrame, history_length: 1, latency_ms: 80.5, peak_mb: 289.0, latency_ratio: 1.00, memory_ratio: 1.00 },
-    PaperRow { memory_mode: MemoryMode::MultiFrame, history_length: 4, latency_ms: 108.5, peak_mb: 1051.0, latency_ratio: 1.35, memory_ratio: 3.64 },
-    PaperRow { memory_mode: MemoryMode::Hamlet, history_length: 4, latency_ms: 82.4, peak_mb: 566.0, latency_ratio: 1.02, memory_ratio: 1.96 },
-    PaperRow { memory_mode: MemoryMode::MultiFrame, history_length: 8, latency_ms: 193.0, peak_mb: 2023.0, latency_ratio: 2.40, memory_ratio: 7.00 },
-    PaperRow { memory_mode: MemoryMode::Hamlet, history_length: 8, latency_ms: 85.8, peak_mb: 578.0, latency_ratio: 1.07, memory_ratio: 2.00 },
+    PaperRow {
+        memory_mode: MemoryMode::SingleFrame,
+        history_length: 1,
+        latency_ms: 80.5,
+        peak_mb: 289.0,
+        latency_ratio: 1.00,
+        memory_ratio: 1.00,
+    },
+    PaperRow {
+        memory_mode: MemoryMode::MultiFrame,
+        history_length: 4,
+        latency_ms: 108.5,
+        peak_mb: 1051.0,
+        latency_ratio: 1.35,
+        memory_ratio: 3.64,
+    },
+    PaperRow {
+        memory_mode: MemoryMode::Hamlet,
+        history_length: 4,
+        latency_ms: 82.4,
+        peak_mb: 566.0,
+        latency_ratio: 1.02,
+        memory_ratio: 1.96,
+    },
+    PaperRow {
+        memory_mode: MemoryMode::MultiFrame,
+        history_length: 8,
+        latency_ms: 193.0,
+        peak_mb: 2023.0,
+        latency_ratio: 2.40,
+        memory_ratio: 7.00,
+    },
+    PaperRow {
+        memory_mode: MemoryMode::Hamlet,
+        history_length: 8,
+        latency_ms: 85.8,
+        peak_mb: 578.0,
+        latency_ratio: 1.07,
+        memory_ratio: 2.00,
+    },
 ];
 
 /// The paper's row for a configuration, if the paper measured it.
 pub fn paper_row(mode: MemoryMode, history_length: usize) -> Option<PaperRow> {
-    PAPER_TABLE.iter().copied().find(|r| r.memory_mode == mode && r.history_length == history_length)
+    PAPER_TABLE
+        .iter()
+        .copied()
+        .find(|r| r.memory_mode == mode && r.history_length == history_length)
 }
 
 /// Display name of a memory mode, as the paper's table names its rows.
@@ -101,7 +142,10 @@ pub fn row_specs(histories: &[usize]) -> anyhow::Result<Vec<(MemoryMode, usize)>
     let mut specs = vec![(MemoryMode::SingleFrame, 1)];
     let mut seen = Vec::new();
     for &h in histories {
-        anyhow::ensure!(h >= 1, "--histories: every history length must be at least 1, got {h}");
+        anyhow::ensure!(
+            h >= 1,
+            "--histories: every history length must be at least 1, got {h}"
+        );
         if seen.contains(&h) {
             continue;
         }
@@ -161,16 +205,12 @@ pub struct EfficiencyRow {
 
 pub fn run(args: EfficiencyArgs) -> anyhow::Result<()> {
     let report = measure(&args)?;
-    let text = render_markdown(&report);
-    println!("{text}");
-    if let Some(path) = &args.markdown {
-        std::fs::write(path, &text).with_context(|| format!("cannot write --markdown {}", path.display()))?;
-    }
-    if let Some(path) = &args.json {
-        let json = serde_json::to_string_pretty(&report)?;
-        std::fs::write(path, json + "\n").with_context(|| format!("cannot write --json {}", path.display()))?;
-    }
-    Ok(())
+    super::print_and_save(
+        &render_markdown(&report),
+        &report,
+        args.markdown.as_deref(),
+        args.json.as_deref(),
+    )
 }
 
 /// Builds every configuration over the same weights, runs them interleaved and summarizes.
@@ -186,7 +226,11 @@ pub fn measure(args: &EfficiencyArgs) -> anyhow::Result<EfficiencyReport> {
     let mut workloads = Vec::with_capacity(specs.len());
     let mut labels = Vec::with_capacity(specs.len());
     for &(mode, history) in &specs {
-        let ckpt_h = if mode == MemoryMode::SingleFrame { ckpt.clone() } else { with_history_length(&ckpt, history)? };
+        let ckpt_h = if mode == MemoryMode::SingleFrame {
+            ckpt.clone()
+        } else {
+            with_history_length(&ckpt, history)?
+        };
         let policy = Policy::from_checkpoint(&ckpt_h, Some(mode))
             .with_context(|| format!("cannot build the {mode} policy at history {history}"))?;
         workloads.push(Workload::new(policy, args.batch)?);
@@ -202,9 +246,23 @@ pub fn measure(args: &EfficiencyArgs) -> anyhow::Result<EfficiencyReport> {
     let max_history = specs.iter().map(|s| s.1).max().unwrap_or(1);
     let warmup = args.warmup.max(max_history);
     let progress = progress_bar(((warmup + args.steps) * workloads.len()) as u64);
-    round_robin(&mut workloads, &labels, warmup, args.round_steps, &progress, |_, _| {})?;
+    round_robin(
+        &mut workloads,
+        &labels,
+        warmup,
+        args.round_steps,
+        &progress,
+        |_, _| {},
+    )?;
     let mut samples: Vec<Vec<Sample>> = vec![Vec::with_capacity(args.steps); workloads.len()];
-    round_robin(&mut workloads, &labels, args.steps, args.round_steps, &progress, |i, s| samples[i].push(s))?;
+    round_robin(
+        &mut workloads,
+        &labels,
+        args.steps,
+        args.round_steps,
+        &progress,
+        |i, s| samples[i].push(s),
+    )?;
     progress.finish_and_clear();
 
     let peak_available = crate::metrics::alloc::is_installed();
@@ -212,10 +270,23 @@ pub fn measure(args: &EfficiencyArgs) -> anyhow::Result<EfficiencyReport> {
     for ((&(mode, history), workload), samples) in specs.iter().zip(&workloads).zip(&samples) {
         let ms = |f: &dyn Fn(&Sample) -> std::time::Duration| -> Summary {
             let v: Vec<f64> = samples.iter().map(|s| f(s).as_secs_f64() * 1e3).collect();
-            Summary::of(&v).unwrap_or(Summary { median: 0.0, p90: 0.0, mean: 0.0, min: 0.0, max: 0.0, count: 0 })
+            Summary::of(&v).unwrap_or(Summary {
+                median: 0.0,
+                p90: 0.0,
+                mean: 0.0,
+                min: 0.0,
+                max: 0.0,
+                count: 0,
+            })
         };
-        let peaks: Option<Vec<f64>> =
-            if peak_available { samples.iter().map(|s| s.peak_bytes.map(|b| b as f64)).collect() } else { None };
+        let peaks: Option<Vec<f64>> = if peak_available {
+            samples
+                .iter()
+                .map(|s| s.peak_bytes.map(|b| b as f64))
+                .collect()
+        } else {
+            None
+        };
         rows.push(EfficiencyRow {
             method: method_name(mode).into(),
             memory_mode: mode,
@@ -229,7 +300,10 @@ pub fn measure(args: &EfficiencyArgs) -> anyhow::Result<EfficiencyReport> {
             backbone_ms: ms(&|s| s.stages.backbone),
             memory_ms: ms(&|s| s.stages.memory),
             action_head_ms: ms(&|s| s.stages.action_head),
-            other_ms: ms(&|s| s.latency.saturating_sub(s.stages.backbone + s.stages.memory + s.stages.action_head)),
+            other_ms: ms(&|s| {
+                s.latency
+                    .saturating_sub(s.stages.backbone + s.stages.memory + s.stages.action_head)
+            }),
             history_bytes: workload.history_bytes(),
             paper: paper_row(mode, history),
         });
@@ -254,7 +328,11 @@ pub fn measure(args: &EfficiencyArgs) -> anyhow::Result<EfficiencyReport> {
 
 /// Ratios to the single-frame row (the first), on medians.
 fn fill_ratios(rows: &mut [EfficiencyRow], memory_module_params: usize) {
-    let Some(base) = rows.iter().find(|r| r.memory_mode == MemoryMode::SingleFrame).cloned() else {
+    let Some(base) = rows
+        .iter()
+        .find(|r| r.memory_mode == MemoryMode::SingleFrame)
+        .cloned()
+    else {
         return;
     };
     let base_latency = Some(base.latency_ms.median);
@@ -265,23 +343,36 @@ fn fill_ratios(rows: &mut [EfficiencyRow], memory_module_params: usize) {
         row.memory_ratio = ratio(peak, base_peak);
         if row.memory_mode == MemoryMode::Hamlet {
             row.peak_with_memory_module_bytes = peak.map(|p| p + memory_module_params as f64);
-            row.memory_ratio_with_memory_module = ratio(row.peak_with_memory_module_bytes, base_peak);
+            row.memory_ratio_with_memory_module =
+                ratio(row.peak_with_memory_module_bytes, base_peak);
         }
     }
 }
 
 /// "1.35×", or "n/a".
 pub fn fmt_ratio(r: Option<f64>) -> String {
-    r.map(|r| format!("{r:.2}×")).unwrap_or_else(|| "n/a".into())
+    r.map(|r| format!("{r:.2}×"))
+        .unwrap_or_else(|| "n/a".into())
 }
 
 /// The report as Markdown: the main table, the stage breakdown and the notes that say how the
 /// numbers were taken.
 pub fn render_markdown(r: &EfficiencyReport) -> String {
     let mut s = String::new();
-    let largest = r.rows.iter().filter_map(|row| row.peak_bytes.map(|p| p.median)).fold(0.0, f64::max);
+    let largest = r
+        .rows
+        .iter()
+        .filter_map(|row| row.peak_bytes.map(|p| p.median))
+        .fold(0.0, f64::max);
     let unit = ByteUnit::for_largest(largest);
-    let _ = writeln!(s, "### Efficiency: {} ({}), batch {}, on {}", r.model_name, r.checkpoint, r.batch, r.machine.describe());
+    let _ = writeln!(
+        s,
+        "### Efficiency: {} ({}), batch {}, on {}",
+        r.model_name,
+        r.checkpoint,
+        r.batch,
+        r.machine.describe()
+    );
     let _ = writeln!(s);
     let _ = writeln!(
         s,
@@ -291,11 +382,18 @@ pub fn render_markdown(r: &EfficiencyReport) -> String {
     let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|");
     for row in &r.rows {
         let peak = match &row.peak_bytes {
-            Some(p) => format!("{} ({})", unit.format(p.median), fmt_ratio(row.memory_ratio)),
+            Some(p) => format!(
+                "{} ({})",
+                unit.format(p.median),
+                fmt_ratio(row.memory_ratio)
+            ),
             None => "unavailable".into(),
         };
         let (paper_lat, paper_mem) = match row.paper {
-            Some(p) => (format!("{:.2}×", p.latency_ratio), format!("{:.2}×", p.memory_ratio)),
+            Some(p) => (
+                format!("{:.2}×", p.latency_ratio),
+                format!("{:.2}×", p.memory_ratio),
+            ),
             None => ("—".into(), "—".into()),
         };
         let _ = writeln!(
@@ -314,7 +412,10 @@ pub fn render_markdown(r: &EfficiencyReport) -> String {
     let _ = writeln!(s);
     let _ = writeln!(s, "Per-stage medians (ms):");
     let _ = writeln!(s);
-    let _ = writeln!(s, "| Method | History | Backbone | Memory module | Action head | Other | Step |");
+    let _ = writeln!(
+        s,
+        "| Method | History | Backbone | Memory module | Action head | Other | Step |"
+    );
     let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|");
     for row in &r.rows {
         let _ = writeln!(
@@ -410,11 +511,25 @@ mod tests {
     fn the_papers_ratios_follow_from_its_absolute_numbers() {
         let base = paper_row(MemoryMode::SingleFrame, 1).unwrap();
         for row in PAPER_TABLE {
-            assert_eq!(round2(row.latency_ms / base.latency_ms), row.latency_ratio, "{row:?}");
-            assert_eq!(round2(row.peak_mb / base.peak_mb), row.memory_ratio, "{row:?}");
+            assert_eq!(
+                round2(row.latency_ms / base.latency_ms),
+                row.latency_ratio,
+                "{row:?}"
+            );
+            assert_eq!(
+                round2(row.peak_mb / base.peak_mb),
+                row.memory_ratio,
+                "{row:?}"
+            );
         }
-        assert_eq!(paper_row(MemoryMode::Hamlet, 8).unwrap().latency_ratio, 1.07);
-        assert_eq!(paper_row(MemoryMode::MultiFrame, 4).unwrap().memory_ratio, 3.64);
+        assert_eq!(
+            paper_row(MemoryMode::Hamlet, 8).unwrap().latency_ratio,
+            1.07
+        );
+        assert_eq!(
+            paper_row(MemoryMode::MultiFrame, 4).unwrap().memory_ratio,
+            3.64
+        );
         assert!(paper_row(MemoryMode::Hamlet, 16).is_none());
     }
 
@@ -435,7 +550,14 @@ mod tests {
     }
 
     fn summary(median: f64) -> Summary {
-        Summary { median, p90: median * 1.1, mean: median, min: median, max: median, count: 100 }
+        Summary {
+            median,
+            p90: median * 1.1,
+            mean: median,
+            min: median,
+            max: median,
+            count: 100,
+        }
     }
 
     fn row(mode: MemoryMode, t: usize, ms: f64, peak: Option<f64>) -> EfficiencyRow {
@@ -470,7 +592,13 @@ mod tests {
         EfficiencyReport {
             model_name: "hamlet-tiny".into(),
             checkpoint: "built-in".into(),
-            machine: MachineInfo { cpus: 2, cpu_model: "Test CPU".into(), os: "linux x86_64".into(), compute_threads: 2, load_average: None },
+            machine: MachineInfo {
+                cpus: 2,
+                cpu_model: "Test CPU".into(),
+                os: "linux x86_64".into(),
+                compute_threads: 2,
+                load_average: None,
+            },
             batch: 1,
             steps: 100,
             warmup: 10,
@@ -497,12 +625,33 @@ mod tests {
     #[test]
     fn the_table_prints_ratios_beside_the_papers() {
         let text = render_markdown(&report(true));
-        assert!(text.contains("| single-frame | 1 | 10.00 (1.00×) | 11.00 | 1024.0 (1.00×) | 1.00× | 1.00× |"), "{text}");
-        assert!(text.contains("| multi-frame | 4 | 25.00 (2.50×) | 27.50 | 4096.0 (4.00×) | 1.35× | 3.64× |"), "{text}");
-        assert!(text.contains("| HAMLET | 4 | 11.00 (1.10×) | 12.10 | 1536.0 (1.50×) | 1.02× | 1.96× |"), "{text}");
+        assert!(
+            text.contains(
+                "| single-frame | 1 | 10.00 (1.00×) | 11.00 | 1024.0 (1.00×) | 1.00× | 1.00× |"
+            ),
+            "{text}"
+        );
+        assert!(
+            text.contains(
+                "| multi-frame | 4 | 25.00 (2.50×) | 27.50 | 4096.0 (4.00×) | 1.35× | 3.64× |"
+            ),
+            "{text}"
+        );
+        assert!(
+            text.contains(
+                "| HAMLET | 4 | 11.00 (1.10×) | 12.10 | 1536.0 (1.50×) | 1.02× | 1.96× |"
+            ),
+            "{text}"
+        );
         // A history the paper did not measure has no paper column.
-        assert!(text.contains("| HAMLET | 16 | 12.00 (1.20×) | 13.20 | 2048.0 (2.00×) | — | — |"), "{text}");
-        assert!(text.contains("parameters") && text.contains("excluded because they are allocated"), "{text}");
+        assert!(
+            text.contains("| HAMLET | 16 | 12.00 (1.20×) | 13.20 | 2048.0 (2.00×) | — | — |"),
+            "{text}"
+        );
+        assert!(
+            text.contains("parameters") && text.contains("excluded because they are allocated"),
+            "{text}"
+        );
         assert!(text.contains("round-robin"), "{text}");
         assert!(text.contains("`config.hamlet.history_length`"), "{text}");
         assert!(text.contains("T=4: 2048.0 KiB (2.00×)"), "{text}");
@@ -513,18 +662,38 @@ mod tests {
         let r = report(false);
         assert!(r.rows.iter().all(|row| row.memory_ratio.is_none()));
         let text = render_markdown(&r);
-        assert!(text.contains("| single-frame | 1 | 10.00 (1.00×) | 11.00 | unavailable |"), "{text}");
+        assert!(
+            text.contains("| single-frame | 1 | 10.00 (1.00×) | 11.00 | unavailable |"),
+            "{text}"
+        );
         assert!(text.contains("Peak memory: unavailable"), "{text}");
     }
 
     #[test]
     fn a_short_run_fills_every_row() {
         // Small and fast: the structure of the report, not its timings.
-        let args = EfficiencyArgs { steps: 2, warmup: 0, histories: vec![2], round_steps: 1, ..Default::default() };
+        let args = EfficiencyArgs {
+            steps: 2,
+            warmup: 0,
+            histories: vec![2],
+            round_steps: 1,
+            ..Default::default()
+        };
         let r = measure(&args).unwrap();
         assert_eq!(r.warmup, 2, "warm-up is raised to the longest history");
-        let got: Vec<(MemoryMode, usize)> = r.rows.iter().map(|row| (row.memory_mode, row.history_length)).collect();
-        assert_eq!(got, vec![(MemoryMode::SingleFrame, 1), (MemoryMode::MultiFrame, 2), (MemoryMode::Hamlet, 2)]);
+        let got: Vec<(MemoryMode, usize)> = r
+            .rows
+            .iter()
+            .map(|row| (row.memory_mode, row.history_length))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (MemoryMode::SingleFrame, 1),
+                (MemoryMode::MultiFrame, 2),
+                (MemoryMode::Hamlet, 2)
+            ]
+        );
         assert!(r.rows.iter().all(|row| row.latency_ms.count == 2));
         assert_eq!(r.rows[0].latency_ratio, Some(1.0));
         assert!(r.memory_module_parameter_bytes > 0);

@@ -46,14 +46,38 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     }
 }
 
+/// Prints a report's Markdown and writes it and the JSON where `--markdown` / `--json` ask.
+pub(crate) fn print_and_save<R: serde::Serialize>(
+    markdown: &str,
+    report: &R,
+    markdown_path: Option<&Path>,
+    json_path: Option<&Path>,
+) -> anyhow::Result<()> {
+    println!("{markdown}");
+    if let Some(path) = markdown_path {
+        std::fs::write(path, markdown)
+            .with_context(|| format!("cannot write --markdown {}", path.display()))?;
+    }
+    if let Some(path) = json_path {
+        let json = serde_json::to_string_pretty(report)?;
+        std::fs::write(path, json + "\n")
+            .with_context(|| format!("cannot write --json {}", path.display()))?;
+    }
+    Ok(())
+}
+
 /// The checkpoint to measure: a directory, or the built-in model when none is given.
 pub(crate) fn load_checkpoint(dir: Option<&Path>) -> anyhow::Result<(Checkpoint, String)> {
     match dir {
         Some(dir) => {
-            let ckpt = Checkpoint::load(dir).with_context(|| format!("cannot load checkpoint {}", dir.display()))?;
+            let ckpt = Checkpoint::load(dir)
+                .with_context(|| format!("cannot load checkpoint {}", dir.display()))?;
             Ok((ckpt, dir.display().to_string()))
         }
-        None => Ok((Checkpoint::builtin().context("cannot build the built-in model")?, "built-in".into())),
+        None => Ok((
+            Checkpoint::builtin().context("cannot build the built-in model")?,
+            "built-in".into(),
+        )),
     }
 }
 
@@ -63,7 +87,9 @@ pub(crate) fn load_checkpoint(dir: Option<&Path>) -> anyhow::Result<(Checkpoint,
 pub fn with_history_length(ckpt: &Checkpoint, history_length: usize) -> anyhow::Result<Checkpoint> {
     let mut out = ckpt.clone();
     out.config.hamlet.history_length = history_length;
-    out.config.validate().map_err(|m| anyhow::anyhow!("history length {history_length}: {m}"))?;
+    out.config
+        .validate()
+        .map_err(|m| anyhow::anyhow!("history length {history_length}: {m}"))?;
     Ok(out)
 }
 
@@ -84,7 +110,9 @@ pub struct MachineInfo {
 
 impl MachineInfo {
     pub fn detect() -> Self {
-        let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let cpus = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1);
         let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
             .ok()
             .and_then(|text| {
@@ -107,7 +135,10 @@ impl MachineInfo {
     }
 
     pub fn describe(&self) -> String {
-        let load = self.load_average.map(|l| format!(", load average {l:.2} at start")).unwrap_or_default();
+        let load = self
+            .load_average
+            .map(|l| format!(", load average {l:.2} at start"))
+            .unwrap_or_default();
         format!(
             "{} CPU(s) (nproc), {}, {}, candle CPU backend with {} thread(s){load}",
             self.cpus, self.cpu_model, self.os, self.compute_threads
@@ -149,10 +180,18 @@ impl Workload {
             .first()
             .cloned()
             .unwrap_or_else(|| "pick up the cube".into());
-        let tokens = policy.tokenize(&instruction).with_context(|| format!("cannot tokenize {instruction:?}"))?;
+        let tokens = policy
+            .tokenize(&instruction)
+            .with_context(|| format!("cannot tokenize {instruction:?}"))?;
         let memories = (0..batch).map(|_| policy.new_memory()).collect();
         let episode_ids = (0..batch).map(|b| format!("bench-episode-{b}")).collect();
-        Ok(Workload { policy, memories, episode_ids, tokens, next_step: 0 })
+        Ok(Workload {
+            policy,
+            memories,
+            episode_ids,
+            tokens,
+            next_step: 0,
+        })
     }
 
     /// Steps every episode once. Inputs are built before the timer and the peak window open, as
@@ -175,7 +214,11 @@ impl Workload {
         self.next_step += 1;
         let stages = outputs.first().map(|o| o.timing).unwrap_or_default();
         drop(outputs);
-        Ok(Sample { latency, stages, peak_bytes })
+        Ok(Sample {
+            latency,
+            stages,
+            peak_bytes,
+        })
     }
 
     /// Bytes of the first episode's stored history (what the peak leaves out, because it exists
@@ -207,7 +250,9 @@ fn synthetic_images(policy: &Policy, slot: usize, step: u64) -> Vec<Rgb8Image> {
 }
 
 fn synthetic_state(dim: usize, slot: usize, step: u64) -> Vec<f32> {
-    (0..dim).map(|i| ((step as f32 * 0.05 + slot as f32 * 0.3 + i as f32) * 0.7).sin() * 0.5).collect()
+    (0..dim)
+        .map(|i| ((step as f32 * 0.05 + slot as f32 * 0.3 + i as f32) * 0.7).sin() * 0.5)
+        .collect()
 }
 
 /// Runs `steps_each` steps of every workload, `round` steps of one before moving to the next and
@@ -231,7 +276,12 @@ pub(crate) fn round_robin(
             }
             progress.set_message(labels.get(i).cloned().unwrap_or_default());
             for _ in 0..k {
-                let sample = workload.step().with_context(|| format!("step of {}", labels.get(i).map(String::as_str).unwrap_or("?")))?;
+                let sample = workload.step().with_context(|| {
+                    format!(
+                        "step of {}",
+                        labels.get(i).map(String::as_str).unwrap_or("?")
+                    )
+                })?;
                 record(i, sample);
                 progress.inc(1);
             }
@@ -245,7 +295,9 @@ pub(crate) fn round_robin(
 /// thread would allocate inside the peak-memory windows.
 pub(crate) fn progress_bar(total: u64) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(total);
-    if let Ok(style) = indicatif::ProgressStyle::with_template("{msg:>16} [{bar:40}] {pos}/{len} steps {elapsed_precise} (eta {eta})") {
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg:>16} [{bar:40}] {pos}/{len} steps {elapsed_precise} (eta {eta})",
+    ) {
         bar.set_style(style.progress_chars("=> "));
     }
     bar
@@ -344,6 +396,9 @@ mod tests {
         let mut w = Workload::new(b, 2).unwrap();
         let s = w.step().unwrap();
         assert!(s.stages.backbone > Duration::ZERO);
-        assert_eq!(w.memories.iter().map(|m| m.filled()).collect::<Vec<_>>(), vec![1, 1]);
+        assert_eq!(
+            w.memories.iter().map(|m| m.filled()).collect::<Vec<_>>(),
+            vec![1, 1]
+        );
     }
 }

@@ -43,7 +43,14 @@ impl Summary {
         let mean = values.iter().sum::<f64>() / values.len() as f64;
         let min = values.iter().copied().fold(f64::INFINITY, f64::min);
         let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        Some(Summary { median, p90, mean, min, max, count: values.len() })
+        Some(Summary {
+            median,
+            p90,
+            mean,
+            min,
+            max,
+            count: values.len(),
+        })
     }
 }
 
@@ -81,7 +88,10 @@ mod tests {
     #[test]
     fn summary_and_ratio() {
         let s = Summary::of(&[2.0, 4.0, 6.0, 8.0]).unwrap();
-        assert_eq!((s.median, s.mean, s.min, s.max, s.count), (5.0, 5.0, 2.0, 8.0, 4));
+        assert_eq!(
+            (s.median, s.mean, s.min, s.max, s.count),
+            (5.0, 5.0, 2.0, 8.0, 4)
+        );
         assert!(Summary::of(&[]).is_none());
         assert_eq!(ratio(Some(3.0), Some(2.0)), Some(1.5));
         assert_eq!(ratio(Some(3.0), Some(0.0)), None);

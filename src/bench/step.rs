@@ -10,7 +10,7 @@ use clap::Args;
 use serde::Serialize;
 
 use super::stats::Summary;
-use super::{load_checkpoint, ByteUnit, progress_bar, round_robin, MachineInfo, Sample, Workload};
+use super::{load_checkpoint, progress_bar, round_robin, ByteUnit, MachineInfo, Sample, Workload};
 use crate::model::config::MemoryMode;
 use crate::model::policy::Policy;
 
@@ -84,35 +84,49 @@ pub struct StepRow {
 
 pub fn run(args: StepArgs) -> anyhow::Result<()> {
     let report = measure(&args)?;
-    let text = render_markdown(&report);
-    println!("{text}");
-    if let Some(path) = &args.markdown {
-        std::fs::write(path, &text).with_context(|| format!("cannot write --markdown {}", path.display()))?;
-    }
-    if let Some(path) = &args.json {
-        let json = serde_json::to_string_pretty(&report)?;
-        std::fs::write(path, json + "\n").with_context(|| format!("cannot write --json {}", path.display()))?;
-    }
-    Ok(())
+    super::print_and_save(
+        &render_markdown(&report),
+        &report,
+        args.markdown.as_deref(),
+        args.json.as_deref(),
+    )
 }
 
 pub fn measure(args: &StepArgs) -> anyhow::Result<StepReport> {
     anyhow::ensure!(args.steps >= 1, "--steps must be at least 1");
-    anyhow::ensure!(!args.batch.is_empty() && args.batch.iter().all(|&b| b >= 1), "--batch: every batch size must be at least 1");
+    anyhow::ensure!(
+        !args.batch.is_empty() && args.batch.iter().all(|&b| b >= 1),
+        "--batch: every batch size must be at least 1"
+    );
     let machine = MachineInfo::detect();
     let (ckpt, source) = load_checkpoint(args.checkpoint.as_deref())?;
     let mut workloads = Vec::with_capacity(args.batch.len());
     for &b in &args.batch {
-        let policy = Policy::from_checkpoint(&ckpt, Some(args.mode)).context("cannot build the policy")?;
+        let policy =
+            Policy::from_checkpoint(&ckpt, Some(args.mode)).context("cannot build the policy")?;
         workloads.push(Workload::new(policy, b)?);
     }
     let history_length = workloads[0].policy.history_length();
     let labels: Vec<String> = args.batch.iter().map(|b| format!("batch {b}")).collect();
     let warmup = args.warmup.max(history_length);
     let progress = progress_bar(((warmup + args.steps) * workloads.len()) as u64);
-    round_robin(&mut workloads, &labels, warmup, args.round_steps, &progress, |_, _| {})?;
+    round_robin(
+        &mut workloads,
+        &labels,
+        warmup,
+        args.round_steps,
+        &progress,
+        |_, _| {},
+    )?;
     let mut samples: Vec<Vec<Sample>> = vec![Vec::with_capacity(args.steps); workloads.len()];
-    round_robin(&mut workloads, &labels, args.steps, args.round_steps, &progress, |i, s| samples[i].push(s))?;
+    round_robin(
+        &mut workloads,
+        &labels,
+        args.steps,
+        args.round_steps,
+        &progress,
+        |i, s| samples[i].push(s),
+    )?;
     progress.finish_and_clear();
 
     let peak_available = crate::metrics::alloc::is_installed();
@@ -121,11 +135,24 @@ pub fn measure(args: &StepArgs) -> anyhow::Result<StepReport> {
         .iter()
         .zip(&samples)
         .map(|(&batch, samples)| {
-            let ms: Vec<f64> = samples.iter().map(|s| s.latency.as_secs_f64() * 1e3).collect();
+            let ms: Vec<f64> = samples
+                .iter()
+                .map(|s| s.latency.as_secs_f64() * 1e3)
+                .collect();
             let latency_ms = Summary::of(&ms).context("no samples")?;
-            let peaks: Option<Vec<f64>> =
-                if peak_available { samples.iter().map(|s| s.peak_bytes.map(|b| b as f64)).collect() } else { None };
-            Ok(step_row(batch, latency_ms, peaks.as_deref().and_then(Summary::of)))
+            let peaks: Option<Vec<f64>> = if peak_available {
+                samples
+                    .iter()
+                    .map(|s| s.peak_bytes.map(|b| b as f64))
+                    .collect()
+            } else {
+                None
+            };
+            Ok(step_row(
+                batch,
+                latency_ms,
+                peaks.as_deref().and_then(Summary::of),
+            ))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     Ok(StepReport {
@@ -154,7 +181,11 @@ fn step_row(batch: usize, latency_ms: Summary, peak_bytes: Option<Summary>) -> S
 
 pub fn render_markdown(r: &StepReport) -> String {
     let mut s = String::new();
-    let largest = r.rows.iter().filter_map(|row| row.peak_bytes.map(|p| p.median)).fold(0.0, f64::max);
+    let largest = r
+        .rows
+        .iter()
+        .filter_map(|row| row.peak_bytes.map(|p| p.median))
+        .fold(0.0, f64::max);
     let unit = ByteUnit::for_largest(largest);
     let _ = writeln!(
         s,
@@ -173,11 +204,20 @@ pub fn render_markdown(r: &StepReport) -> String {
     );
     let _ = writeln!(s, "|---:|---:|---:|---:|---:|---:|---:|");
     for row in &r.rows {
-        let peak = row.peak_bytes.map(|p| unit.format(p.median)).unwrap_or_else(|| "unavailable".into());
+        let peak = row
+            .peak_bytes
+            .map(|p| unit.format(p.median))
+            .unwrap_or_else(|| "unavailable".into());
         let _ = writeln!(
             s,
             "| {} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} | {} |",
-            row.batch, row.latency_ms.median, row.latency_ms.p90, row.per_episode_ms, row.steps_per_s, row.episode_steps_per_s, peak
+            row.batch,
+            row.latency_ms.median,
+            row.latency_ms.p90,
+            row.per_episode_ms,
+            row.steps_per_s,
+            row.episode_steps_per_s,
+            peak
         );
     }
     let _ = writeln!(s);
@@ -196,7 +236,14 @@ mod tests {
 
     #[test]
     fn per_episode_time_and_throughput_follow_the_median() {
-        let lat = Summary { median: 40.0, p90: 50.0, mean: 41.0, min: 39.0, max: 60.0, count: 100 };
+        let lat = Summary {
+            median: 40.0,
+            p90: 50.0,
+            mean: 41.0,
+            min: 39.0,
+            max: 60.0,
+            count: 100,
+        };
         let row = step_row(8, lat, None);
         assert_eq!(row.per_episode_ms, 5.0);
         assert_eq!(row.steps_per_s, 25.0);
@@ -206,19 +253,36 @@ mod tests {
             checkpoint: "built-in".into(),
             memory_mode: MemoryMode::Hamlet,
             history_length: 4,
-            machine: MachineInfo { cpus: 2, cpu_model: "Test CPU".into(), os: "linux".into(), compute_threads: 2, load_average: None },
+            machine: MachineInfo {
+                cpus: 2,
+                cpu_model: "Test CPU".into(),
+                os: "linux".into(),
+                compute_threads: 2,
+                load_average: None,
+            },
             warmup: 10,
             rows: vec![row],
         };
         let text = render_markdown(&report);
-        assert!(text.contains("| 8 | 40.00 | 50.00 | 5.00 | 25.0 | 200.0 | unavailable |"), "{text}");
+        assert!(
+            text.contains("| 8 | 40.00 | 50.00 | 5.00 | 25.0 | 200.0 | unavailable |"),
+            "{text}"
+        );
     }
 
     #[test]
     fn a_short_run_measures_every_batch_size() {
-        let args = StepArgs { batch: vec![1, 2], steps: 2, warmup: 0, ..Default::default() };
+        let args = StepArgs {
+            batch: vec![1, 2],
+            steps: 2,
+            warmup: 0,
+            ..Default::default()
+        };
         let r = measure(&args).unwrap();
-        assert_eq!(r.rows.iter().map(|row| row.batch).collect::<Vec<_>>(), vec![1, 2]);
+        assert_eq!(
+            r.rows.iter().map(|row| row.batch).collect::<Vec<_>>(),
+            vec![1, 2]
+        );
         assert_eq!(r.warmup, 4);
         assert!(r.rows.iter().all(|row| row.latency_ms.count == 2));
     }

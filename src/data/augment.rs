@@ -117,7 +117,12 @@ impl AugmentParams {
     }
 
     /// Draws every augmentation independently for an image of `height`×`width`.
-    pub fn draw<R: Rng + ?Sized>(cfg: &AugmentConfig, height: usize, width: usize, rng: &mut R) -> Self {
+    pub fn draw<R: Rng + ?Sized>(
+        cfg: &AugmentConfig,
+        height: usize,
+        width: usize,
+        rng: &mut R,
+    ) -> Self {
         // Every random number is drawn whether or not its augmentation fires, so the stream of
         // draws (and thus what follows) does not depend on earlier outcomes.
         let p = |rng: &mut R, p: f64| rng.random::<f64>() < p;
@@ -154,21 +159,33 @@ impl AugmentParams {
             grayscale,
             blur_sigma: blur_on.then_some(blur),
             erase: (erase_on && height > 0 && width > 0).then_some(erase),
-            noise: noise_on.then_some(Noise { sigma: cfg.noise_sigma, seed }),
+            noise: noise_on.then_some(Noise {
+                sigma: cfg.noise_sigma,
+                seed,
+            }),
         }
     }
 
     /// Applies to an HWC RGB image with values in 0..1, in place. Panics if
     /// `img.len() != height·width·3` (a caller bug).
     pub fn apply_f32(&self, img: &mut [f32], height: usize, width: usize) {
-        assert_eq!(img.len(), height * width * 3, "image is not {height}×{width}×3");
+        assert_eq!(
+            img.len(),
+            height * width * 3,
+            "image is not {height}×{width}×3"
+        );
         let clamp = |img: &mut [f32]| img.iter_mut().for_each(|x| *x = x.clamp(0.0, 1.0));
         if let Some(c) = self.color {
             img.iter_mut().for_each(|x| *x *= c.brightness);
             clamp(img);
             let n = (height * width).max(1) as f32;
-            let mean = img.chunks_exact(3).map(|p| luma(p[0], p[1], p[2])).sum::<f32>() / n;
-            img.iter_mut().for_each(|x| *x = (*x - mean) * c.contrast + mean);
+            let mean = img
+                .chunks_exact(3)
+                .map(|p| luma(p[0], p[1], p[2]))
+                .sum::<f32>()
+                / n;
+            img.iter_mut()
+                .for_each(|x| *x = (*x - mean) * c.contrast + mean);
             clamp(img);
             for p in img.chunks_exact_mut(3) {
                 let g = luma(p[0], p[1], p[2]);
@@ -190,7 +207,8 @@ impl AugmentParams {
         }
         if let Some(r) = self.erase {
             for y in r.top..(r.top + r.height).min(height) {
-                let row = &mut img[(y * width + r.left.min(width)) * 3..(y * width + (r.left + r.width).min(width)) * 3];
+                let row = &mut img[(y * width + r.left.min(width)) * 3
+                    ..(y * width + (r.left + r.width).min(width)) * 3];
                 row.fill(r.value);
             }
         }
@@ -208,13 +226,20 @@ impl AugmentParams {
         let (w, h) = img.dimensions();
         let mut f: Vec<f32> = img.as_raw().iter().map(|&b| b as f32 / 255.0).collect();
         self.apply_f32(&mut f, h as usize, w as usize);
-        let bytes = f.iter().map(|&x| (x * 255.0).round().clamp(0.0, 255.0) as u8).collect();
+        let bytes = f
+            .iter()
+            .map(|&x| (x * 255.0).round().clamp(0.0, 255.0) as u8)
+            .collect();
         RgbImage::from_raw(w, h, bytes).unwrap_or_else(|| img.clone())
     }
 }
 
 /// Draws an augmentation for `img` and applies it; returns what was applied too.
-pub fn augment_rgb8<R: Rng + ?Sized>(img: &RgbImage, cfg: &AugmentConfig, rng: &mut R) -> (RgbImage, AugmentParams) {
+pub fn augment_rgb8<R: Rng + ?Sized>(
+    img: &RgbImage,
+    cfg: &AugmentConfig,
+    rng: &mut R,
+) -> (RgbImage, AugmentParams) {
     let params = AugmentParams::draw(cfg, img.height() as usize, img.width() as usize, rng);
     (params.apply_rgb8(img), params)
 }
@@ -225,7 +250,9 @@ fn gaussian_blur(img: &mut [f32], height: usize, width: usize, sigma: f32) {
         return;
     }
     let radius = (3.0 * sigma).ceil() as isize;
-    let mut kernel: Vec<f32> = (-radius..=radius).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
+    let mut kernel: Vec<f32> = (-radius..=radius)
+        .map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp())
+        .collect();
     let total: f32 = kernel.iter().sum();
     kernel.iter_mut().for_each(|k| *k /= total);
     let mut tmp = vec![0.0f32; img.len()];
@@ -258,7 +285,9 @@ mod tests {
     use super::*;
 
     fn test_image() -> RgbImage {
-        RgbImage::from_fn(64, 64, |x, y| image::Rgb([(x * 4) as u8, (y * 4) as u8, ((x + y) * 2) as u8]))
+        RgbImage::from_fn(64, 64, |x, y| {
+            image::Rgb([(x * 4) as u8, (y * 4) as u8, ((x + y) * 2) as u8])
+        })
     }
 
     #[test]
@@ -305,7 +334,10 @@ mod tests {
             (rate(erase), 0.1, "erase"),
             (rate(noise), 0.3, "noise"),
         ] {
-            assert!((got - want).abs() < 0.015, "{what}: rate {got}, expected {want}");
+            assert!(
+                (got - want).abs() < 0.015,
+                "{what}: rate {got}, expected {want}"
+            );
         }
     }
 
@@ -314,7 +346,14 @@ mod tests {
         let img = test_image();
         assert_eq!(AugmentParams::identity().apply_rgb8(&img), img);
         let mut cfg = AugmentConfig::default();
-        (cfg.color_p, cfg.blur_p, cfg.grayscale_p, cfg.gamma_p, cfg.erase_p, cfg.noise_p) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        (
+            cfg.color_p,
+            cfg.blur_p,
+            cfg.grayscale_p,
+            cfg.gamma_p,
+            cfg.erase_p,
+            cfg.noise_p,
+        ) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let mut rng = StdRng::seed_from_u64(1);
         assert!((0..100).all(|_| AugmentParams::draw(&cfg, 64, 64, &mut rng).is_identity()));
     }
@@ -322,7 +361,11 @@ mod tests {
     #[test]
     fn the_same_seed_gives_the_same_augmentation() {
         let img = test_image();
-        let cfg = AugmentConfig { noise_p: 1.0, color_p: 1.0, ..AugmentConfig::default() };
+        let cfg = AugmentConfig {
+            noise_p: 1.0,
+            color_p: 1.0,
+            ..AugmentConfig::default()
+        };
         let a = augment_rgb8(&img, &cfg, &mut StdRng::seed_from_u64(3));
         let b = augment_rgb8(&img, &cfg, &mut StdRng::seed_from_u64(3));
         assert_eq!(a.1, b.1);
@@ -333,46 +376,95 @@ mod tests {
     #[test]
     fn each_augmentation_does_what_it_says() {
         let img = test_image();
-        let gray = AugmentParams { grayscale: true, ..Default::default() }.apply_rgb8(&img);
+        let gray = AugmentParams {
+            grayscale: true,
+            ..Default::default()
+        }
+        .apply_rgb8(&img);
         assert!(gray.pixels().all(|p| p[0] == p[1] && p[1] == p[2]));
 
-        let e = Erase { top: 10, left: 20, height: 5, width: 7, value: 0.0 };
-        let erased = AugmentParams { erase: Some(e), ..Default::default() }.apply_rgb8(&img);
+        let e = Erase {
+            top: 10,
+            left: 20,
+            height: 5,
+            width: 7,
+            value: 0.0,
+        };
+        let erased = AugmentParams {
+            erase: Some(e),
+            ..Default::default()
+        }
+        .apply_rgb8(&img);
         for (x, y, p) in erased.enumerate_pixels() {
             let inside = (20..27).contains(&x) && (10..15).contains(&y);
-            assert_eq!(p.0 == [0, 0, 0], inside || img.get_pixel(x, y).0 == [0, 0, 0], "pixel ({x}, {y})");
+            assert_eq!(
+                p.0 == [0, 0, 0],
+                inside || img.get_pixel(x, y).0 == [0, 0, 0],
+                "pixel ({x}, {y})"
+            );
         }
 
         let bright = AugmentParams {
-            color: Some(ColorJitter { brightness: 1.1, contrast: 1.0, saturation: 1.0 }),
+            color: Some(ColorJitter {
+                brightness: 1.1,
+                contrast: 1.0,
+                saturation: 1.0,
+            }),
             ..Default::default()
         }
         .apply_rgb8(&img);
         assert_eq!(bright.get_pixel(10, 10)[0], (40.0f32 * 1.1).round() as u8);
 
         let mut f: Vec<f32> = vec![0.25; 8 * 8 * 3];
-        AugmentParams { gamma: Some(2.0), ..Default::default() }.apply_f32(&mut f, 8, 8);
+        AugmentParams {
+            gamma: Some(2.0),
+            ..Default::default()
+        }
+        .apply_f32(&mut f, 8, 8);
         assert!(f.iter().all(|&x| (x - 0.0625).abs() < 1e-6));
 
         // blur keeps a constant image constant and spreads an impulse
         let mut c = vec![0.5f32; 16 * 16 * 3];
-        AugmentParams { blur_sigma: Some(1.0), ..Default::default() }.apply_f32(&mut c, 16, 16);
+        AugmentParams {
+            blur_sigma: Some(1.0),
+            ..Default::default()
+        }
+        .apply_f32(&mut c, 16, 16);
         assert!(c.iter().all(|&x| (x - 0.5).abs() < 1e-5));
         let mut imp = vec![0.0f32; 16 * 16 * 3];
         imp[(8 * 16 + 8) * 3] = 1.0;
-        AugmentParams { blur_sigma: Some(1.0), ..Default::default() }.apply_f32(&mut imp, 16, 16);
+        AugmentParams {
+            blur_sigma: Some(1.0),
+            ..Default::default()
+        }
+        .apply_f32(&mut imp, 16, 16);
         let total: f32 = imp.iter().sum();
-        assert!((total - 1.0).abs() < 1e-4 && imp[(8 * 16 + 8) * 3] < 0.5 && imp[(8 * 16 + 9) * 3] > 0.0);
+        assert!(
+            (total - 1.0).abs() < 1e-4
+                && imp[(8 * 16 + 8) * 3] < 0.5
+                && imp[(8 * 16 + 9) * 3] > 0.0
+        );
     }
 
     #[test]
     fn noise_has_the_configured_sigma_and_values_stay_in_range() {
         let mut f = vec![0.5f32; 64 * 64 * 3];
-        AugmentParams { noise: Some(Noise { sigma: 4.0 / 255.0, seed: 9 }), ..Default::default() }.apply_f32(&mut f, 64, 64);
+        AugmentParams {
+            noise: Some(Noise {
+                sigma: 4.0 / 255.0,
+                seed: 9,
+            }),
+            ..Default::default()
+        }
+        .apply_f32(&mut f, 64, 64);
         let n = f.len() as f32;
         let mean = f.iter().sum::<f32>() / n;
         let sd = (f.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / n).sqrt();
-        assert!((mean - 0.5).abs() < 1e-3 && (sd * 255.0 - 4.0).abs() < 0.2, "mean {mean}, sd·255 {}", sd * 255.0);
+        assert!(
+            (mean - 0.5).abs() < 1e-3 && (sd * 255.0 - 4.0).abs() < 0.2,
+            "mean {mean}, sd·255 {}",
+            sd * 255.0
+        );
 
         let cfg = AugmentConfig {
             color_p: 1.0,
@@ -386,7 +478,11 @@ mod tests {
         };
         let mut rng = StdRng::seed_from_u64(5);
         for _ in 0..20 {
-            let mut f: Vec<f32> = test_image().as_raw().iter().map(|&b| b as f32 / 255.0).collect();
+            let mut f: Vec<f32> = test_image()
+                .as_raw()
+                .iter()
+                .map(|&b| b as f32 / 255.0)
+                .collect();
             AugmentParams::draw(&cfg, 64, 64, &mut rng).apply_f32(&mut f, 64, 64);
             assert!(f.iter().all(|x| (0.0..=1.0).contains(x)));
         }

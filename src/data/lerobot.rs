@@ -174,11 +174,17 @@ impl LeRobotDataset {
         if info.codebase_version != CODEBASE_VERSION {
             return Err(meta(
                 "codebase_version",
-                format!("expected {CODEBASE_VERSION:?}, found {:?}", info.codebase_version),
+                format!(
+                    "expected {CODEBASE_VERSION:?}, found {:?}",
+                    info.codebase_version
+                ),
             ));
         }
         if !(info.fps.is_finite() && info.fps > 0.0) {
-            return Err(meta("fps", format!("expected a positive number, found {}", info.fps)));
+            return Err(meta(
+                "fps",
+                format!("expected a positive number, found {}", info.fps),
+            ));
         }
         if info.chunks_size == 0 {
             return Err(meta("chunks_size", "expected at least 1, found 0".into()));
@@ -187,36 +193,66 @@ impl LeRobotDataset {
         // is the one thing its owner needs to hear.
         for (name, f) in &info.features {
             if f.dtype == "video" {
-                return Err(DataError::VideoUnsupported { path: info_path.clone(), feature: name.clone() });
+                return Err(DataError::VideoUnsupported {
+                    path: info_path.clone(),
+                    feature: name.clone(),
+                });
             }
         }
         let mut cameras = Vec::new();
         for (name, f) in &info.features {
-            let Some(camera) = name.strip_prefix(IMAGE_PREFIX) else { continue };
+            let Some(camera) = name.strip_prefix(IMAGE_PREFIX) else {
+                continue;
+            };
             let field = format!("features.{name}");
             if f.dtype != "image" {
-                return Err(meta(&field, format!("expected dtype \"image\", found {:?}", f.dtype)));
+                return Err(meta(
+                    &field,
+                    format!("expected dtype \"image\", found {:?}", f.dtype),
+                ));
             }
             let (h, w, c) = image_shape(f).ok_or_else(|| {
-                meta(&field, format!("expected shape [height, width, 3], found {:?}", f.shape))
+                meta(
+                    &field,
+                    format!("expected shape [height, width, 3], found {:?}", f.shape),
+                )
             })?;
             if c != 3 {
-                return Err(meta(&field, format!("expected 3 channels (RGB), found {c}")));
+                return Err(meta(
+                    &field,
+                    format!("expected 3 channels (RGB), found {c}"),
+                ));
             }
-            cameras.push(CameraInfo { name: camera.to_string(), height: h, width: w });
+            cameras.push(CameraInfo {
+                name: camera.to_string(),
+                height: h,
+                width: w,
+            });
         }
         if cameras.is_empty() {
-            return Err(meta("features", format!("no {IMAGE_PREFIX}<camera> feature")));
+            return Err(meta(
+                "features",
+                format!("no {IMAGE_PREFIX}<camera> feature"),
+            ));
         }
         let vector_dim = |key: &str| -> Result<usize, DataError> {
             let field = format!("features.{key}");
-            let f = info.features.get(key).ok_or_else(|| meta("features", format!("missing feature {key:?}")))?;
+            let f = info
+                .features
+                .get(key)
+                .ok_or_else(|| meta("features", format!("missing feature {key:?}")))?;
             if f.dtype != "float32" && f.dtype != "float64" {
-                return Err(meta(&field, format!("expected dtype \"float32\", found {:?}", f.dtype)));
+                return Err(meta(
+                    &field,
+                    format!("expected dtype \"float32\", found {:?}", f.dtype),
+                ));
             }
             match f.shape.as_slice() {
                 [n] if *n > 0 => Ok(*n),
-                other => Err(meta(&field, format!("expected shape [n] with n ≥ 1, found {other:?}"))),
+                other => Err(meta(
+                    &field,
+                    format!("expected shape [n] with n ≥ 1, found {other:?}"),
+                )),
             }
         };
         let state_dim = vector_dim(STATE)?;
@@ -249,18 +285,30 @@ impl LeRobotDataset {
         if listed.len() != info.total_episodes {
             return Err(meta(
                 "total_episodes",
-                format!("says {}, but meta/episodes.jsonl lists {}", info.total_episodes, listed.len()),
+                format!(
+                    "says {}, but meta/episodes.jsonl lists {}",
+                    info.total_episodes,
+                    listed.len()
+                ),
             ));
         }
         let frames: usize = listed.iter().map(|(_, e)| e.length).sum();
         if frames != info.total_frames {
             return Err(meta(
                 "total_frames",
-                format!("says {}, but the lengths in meta/episodes.jsonl add up to {frames}", info.total_frames),
+                format!(
+                    "says {}, but the lengths in meta/episodes.jsonl add up to {frames}",
+                    info.total_frames
+                ),
             ));
         }
 
-        let layout = Layout { cameras: &cameras, state_dim, action_dim, tasks: &tasks };
+        let layout = Layout {
+            cameras: &cameras,
+            state_dim,
+            action_dim,
+            tasks: &tasks,
+        };
         let mut episodes = Vec::with_capacity(listed.len());
         for (_, e) in &listed {
             let chunk = e.episode_index / info.chunks_size;
@@ -322,7 +370,12 @@ impl LeRobotDataset {
         self.tasks.get(&t).map(String::as_str).unwrap_or("")
     }
     /// Decodes one frame of one camera (position in [`Self::cameras`]) to RGB8.
-    pub fn image(&self, episode: usize, camera: usize, frame: usize) -> Result<RgbImage, DataError> {
+    pub fn image(
+        &self,
+        episode: usize,
+        camera: usize,
+        frame: usize,
+    ) -> Result<RgbImage, DataError> {
         let ep = &self.episodes[episode];
         let cam = &self.cameras[camera];
         decode_png(ep.png(camera, frame), cam).map_err(|problem| DataError::Cell {
@@ -337,7 +390,9 @@ impl LeRobotDataset {
 /// `[h, w, c]` (LeRobot's order, `names` = height, width, channel), or `[c, h, w]` when the
 /// names say so.
 fn image_shape(f: &Feature) -> Option<(u32, u32, usize)> {
-    let [a, b, c] = f.shape.as_slice() else { return None };
+    let [a, b, c] = f.shape.as_slice() else {
+        return None;
+    };
     let chw = f
         .names
         .as_array()
@@ -350,7 +405,11 @@ fn image_shape(f: &Feature) -> Option<(u32, u32, usize)> {
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DataError> {
     let text = read_text(path)?;
-    serde_json::from_str(&text).map_err(|source| DataError::Json { path: path.into(), line: None, source })
+    serde_json::from_str(&text).map_err(|source| DataError::Json {
+        path: path.into(),
+        line: None,
+        source,
+    })
 }
 
 /// Non-empty lines of a JSON-lines file, each with its 1-based line number.
@@ -361,8 +420,11 @@ fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<(usize,
         if line.trim().is_empty() {
             continue;
         }
-        let v = serde_json::from_str(line)
-            .map_err(|source| DataError::Json { path: path.into(), line: Some(i + 1), source })?;
+        let v = serde_json::from_str(line).map_err(|source| DataError::Json {
+            path: path.into(),
+            line: Some(i + 1),
+            source,
+        })?;
         out.push((i + 1, v));
     }
     Ok(out)
@@ -371,37 +433,52 @@ fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<(usize,
 fn read_text(path: &Path) -> Result<String, DataError> {
     std::fs::read_to_string(path).map_err(|source| {
         if source.kind() == std::io::ErrorKind::NotFound {
-            DataError::Missing { path: path.into(), problem: "file not found (required by the LeRobot v2.1 layout)".into() }
+            DataError::Missing {
+                path: path.into(),
+                problem: "file not found (required by the LeRobot v2.1 layout)".into(),
+            }
         } else {
-            DataError::Io { path: path.into(), source }
+            DataError::Io {
+                path: path.into(),
+                source,
+            }
         }
     })
 }
 
 /// Expands `data_path` (`"data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"`):
 /// Python `str.format` fields `{name}` and `{name:0Nd}` for the two names LeRobot uses.
-pub fn format_data_path(template: &str, episode_chunk: usize, episode_index: usize) -> Result<String, String> {
+pub fn format_data_path(
+    template: &str,
+    episode_chunk: usize,
+    episode_index: usize,
+) -> Result<String, String> {
     let mut out = String::new();
     let mut rest = template;
     while let Some(open) = rest.find('{') {
         out.push_str(&rest[..open]);
         let after = &rest[open + 1..];
-        let close = after.find('}').ok_or_else(|| format!("unclosed '{{' in {template:?}"))?;
+        let close = after
+            .find('}')
+            .ok_or_else(|| format!("unclosed '{{' in {template:?}"))?;
         let field = &after[..close];
         let (name, spec) = field.split_once(':').unwrap_or((field, ""));
         let value = match name {
             "episode_chunk" => episode_chunk,
             "episode_index" => episode_index,
-            other => return Err(format!("unknown field {{{other}}} in {template:?} (expected episode_chunk, episode_index)")),
+            other => {
+                return Err(format!(
+                "unknown field {{{other}}} in {template:?} (expected episode_chunk, episode_index)"
+            ))
+            }
         };
         let digits = spec.strip_suffix('d').unwrap_or(spec);
         if digits.is_empty() {
             out.push_str(&value.to_string());
         } else {
-            let width: usize = digits
-                .trim_start_matches('0')
-                .parse()
-                .map_err(|_| format!("unsupported format spec {spec:?} in {template:?} (expected like 03d)"))?;
+            let width: usize = digits.trim_start_matches('0').parse().map_err(|_| {
+                format!("unsupported format spec {spec:?} in {template:?} (expected like 03d)")
+            })?;
             out.push_str(&format!("{value:0width$}"));
         }
         rest = &after[close + 1..];
@@ -426,14 +503,31 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
                 problem: format!("parquet file of episode {} not found", listed.episode_index),
             }
         } else {
-            DataError::Io { path: file.into(), source }
+            DataError::Io {
+                path: file.into(),
+                source,
+            }
         }
     })?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(f)
-        .map_err(|source| DataError::Parquet { path: file.into(), source })?;
+    let builder =
+        ParquetRecordBatchReaderBuilder::try_new(f).map_err(|source| DataError::Parquet {
+            path: file.into(),
+            source,
+        })?;
     let schema = builder.schema().clone();
-    let col_err = |column: &str, problem: String| DataError::Column { path: file.into(), column: column.into(), problem };
-    let present = || schema.fields().iter().map(|f| f.name().as_str()).collect::<Vec<_>>().join(", ");
+    let col_err = |column: &str, problem: String| DataError::Column {
+        path: file.into(),
+        column: column.into(),
+        problem,
+    };
+    let present = || {
+        schema
+            .fields()
+            .iter()
+            .map(|f| f.name().as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     let field_type = |column: &str| -> Result<DataType, DataError> {
         schema
             .field_with_name(column)
@@ -448,13 +542,19 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
         let ok = matches!(&t, DataType::Struct(fields)
             if fields.iter().any(|f| f.name() == "bytes" && matches!(f.data_type(), DataType::Binary | DataType::LargeBinary)));
         if !ok {
-            return Err(col_err(&column, format!("expected struct<bytes: binary, path: string>, found {t}")));
+            return Err(col_err(
+                &column,
+                format!("expected struct<bytes: binary, path: string>, found {t}"),
+            ));
         }
     }
     for column in [STATE, ACTION] {
         let t = field_type(column)?;
         if !is_float_list(&t) {
-            return Err(col_err(column, format!("expected list<float32>, found {t}")));
+            return Err(col_err(
+                column,
+                format!("expected list<float32>, found {t}"),
+            ));
         }
     }
     {
@@ -470,7 +570,10 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
         }
     }
 
-    let reader = builder.build().map_err(|source| DataError::Parquet { path: file.into(), source })?;
+    let reader = builder.build().map_err(|source| DataError::Parquet {
+        path: file.into(),
+        source,
+    })?;
     let n_cams = layout.cameras.len();
     let mut ep = Episode {
         episode_index: listed.episode_index,
@@ -486,7 +589,10 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
         images: vec![Vec::with_capacity(listed.length); n_cams],
     };
     for batch in reader {
-        let batch = batch.map_err(|source| DataError::Arrow { path: file.into(), source })?;
+        let batch = batch.map_err(|source| DataError::Arrow {
+            path: file.into(),
+            source,
+        })?;
         let row0 = ep.len;
         let cell = |row: usize, column: &str, problem: String| DataError::Cell {
             path: file.into(),
@@ -495,41 +601,79 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
             problem,
         };
         let column = |name: &str| -> Result<&ArrayRef, DataError> {
-            batch.column_by_name(name).ok_or_else(|| col_err(name, "missing from a record batch".into()))
+            batch
+                .column_by_name(name)
+                .ok_or_else(|| col_err(name, "missing from a record batch".into()))
         };
-        append_floats(column(STATE)?, layout.state_dim, &mut ep.states, |r, p| cell(r, STATE, p))?;
-        append_floats(column(ACTION)?, layout.action_dim, &mut ep.actions, |r, p| cell(r, ACTION, p))?;
+        append_floats(column(STATE)?, layout.state_dim, &mut ep.states, |r, p| {
+            cell(r, STATE, p)
+        })?;
+        append_floats(
+            column(ACTION)?,
+            layout.action_dim,
+            &mut ep.actions,
+            |r, p| cell(r, ACTION, p),
+        )?;
         let ts = column(TIMESTAMP)?;
         for r in 0..batch.num_rows() {
-            ep.timestamps.push(scalar_f64(ts, r).ok_or_else(|| cell(r, TIMESTAMP, "null".into()))? as f32);
+            ep.timestamps
+                .push(scalar_f64(ts, r).ok_or_else(|| cell(r, TIMESTAMP, "null".into()))? as f32);
         }
         let frame_index = column(FRAME_INDEX)?;
         let episode_index = column(EPISODE_INDEX)?;
         let task_index = column(TASK_INDEX)?;
         for r in 0..batch.num_rows() {
-            let fi = scalar_i64(frame_index, r).ok_or_else(|| cell(r, FRAME_INDEX, "null".into()))?;
+            let fi =
+                scalar_i64(frame_index, r).ok_or_else(|| cell(r, FRAME_INDEX, "null".into()))?;
             if fi != (row0 + r) as i64 {
-                return Err(cell(r, FRAME_INDEX, format!(
-                    "expected {} (frames must be stored in order, from 0), found {fi}", row0 + r)));
+                return Err(cell(
+                    r,
+                    FRAME_INDEX,
+                    format!(
+                        "expected {} (frames must be stored in order, from 0), found {fi}",
+                        row0 + r
+                    ),
+                ));
             }
-            let ei = scalar_i64(episode_index, r).ok_or_else(|| cell(r, EPISODE_INDEX, "null".into()))?;
+            let ei = scalar_i64(episode_index, r)
+                .ok_or_else(|| cell(r, EPISODE_INDEX, "null".into()))?;
             if ei != listed.episode_index as i64 {
-                return Err(cell(r, EPISODE_INDEX, format!(
-                    "expected {} (the episode this file belongs to), found {ei}", listed.episode_index)));
+                return Err(cell(
+                    r,
+                    EPISODE_INDEX,
+                    format!(
+                        "expected {} (the episode this file belongs to), found {ei}",
+                        listed.episode_index
+                    ),
+                ));
             }
             let ti = scalar_i64(task_index, r).ok_or_else(|| cell(r, TASK_INDEX, "null".into()))?;
-            let known = usize::try_from(ti).ok().filter(|t| layout.tasks.contains_key(t));
+            let known = usize::try_from(ti)
+                .ok()
+                .filter(|t| layout.tasks.contains_key(t));
             let Some(ti) = known else {
                 let have: BTreeSet<_> = layout.tasks.keys().collect();
-                return Err(cell(r, TASK_INDEX, format!("task_index {ti} is not in meta/tasks.jsonl (which has {have:?})")));
+                return Err(cell(
+                    r,
+                    TASK_INDEX,
+                    format!("task_index {ti} is not in meta/tasks.jsonl (which has {have:?})"),
+                ));
             };
             ep.task_indices.push(ti);
         }
         for (ci, cam) in layout.cameras.iter().enumerate() {
             let name = format!("{IMAGE_PREFIX}{}", cam.name);
-            let bytes = image_bytes(column(&name)?).ok_or_else(|| col_err(&name, "expected struct<bytes: binary, path: string>".into()))?;
+            let bytes = image_bytes(column(&name)?).ok_or_else(|| {
+                col_err(&name, "expected struct<bytes: binary, path: string>".into())
+            })?;
             for r in 0..batch.num_rows() {
-                let png = bytes(r).ok_or_else(|| cell(r, &name, "no image bytes (path-only images are not supported)".into()))?;
+                let png = bytes(r).ok_or_else(|| {
+                    cell(
+                        r,
+                        &name,
+                        "no image bytes (path-only images are not supported)".into(),
+                    )
+                })?;
                 decode_png(png, cam).map_err(|p| cell(r, &name, p))?;
                 ep.images[ci].push(Arc::from(png));
             }
@@ -574,10 +718,19 @@ fn append_floats(
         } else if let Some(l) = col.as_fixed_size_list_opt() {
             l.value(r)
         } else {
-            return Err(cell(r, format!("expected list<float32>, found {}", col.data_type())));
+            return Err(cell(
+                r,
+                format!("expected list<float32>, found {}", col.data_type()),
+            ));
         };
         if row.len() != dim {
-            return Err(cell(r, format!("expected {dim} values (the shape in meta/info.json), found {}", row.len())));
+            return Err(cell(
+                r,
+                format!(
+                    "expected {dim} values (the shape in meta/info.json), found {}",
+                    row.len()
+                ),
+            ));
         }
         if row.null_count() > 0 {
             return Err(cell(r, "contains null values".into()));
@@ -588,10 +741,16 @@ fn append_floats(
         } else if let Some(v) = row.as_primitive_opt::<Float64Type>() {
             out.extend(v.values().iter().map(|&x| x as f32));
         } else {
-            return Err(cell(r, format!("expected float32 values, found {}", row.data_type())));
+            return Err(cell(
+                r,
+                format!("expected float32 values, found {}", row.data_type()),
+            ));
         }
         if let Some(i) = out[start..].iter().position(|x| !x.is_finite()) {
-            return Err(cell(r, format!("value {i} is {} (must be finite)", out[start + i])));
+            return Err(cell(
+                r,
+                format!("value {i} is {} (must be finite)", out[start + i]),
+            ));
         }
     }
     Ok(())
@@ -604,7 +763,8 @@ fn scalar_i64(col: &ArrayRef, r: usize) -> Option<i64> {
     if let Some(a) = col.as_primitive_opt::<Int64Type>() {
         Some(a.value(r))
     } else {
-        col.as_primitive_opt::<Int32Type>().map(|a| a.value(r) as i64)
+        col.as_primitive_opt::<Int32Type>()
+            .map(|a| a.value(r) as i64)
     }
 }
 
@@ -646,15 +806,23 @@ const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n
 fn decode_png(bytes: &[u8], cam: &CameraInfo) -> Result<RgbImage, String> {
     if !bytes.starts_with(&PNG_SIGNATURE) {
         let head: Vec<String> = bytes.iter().take(8).map(|b| format!("{b:02x}")).collect();
-        let guess = image::guess_format(bytes).map(|f| format!(" ({f:?}?)")).unwrap_or_default();
-        return Err(format!("not a PNG image: expected the PNG signature, found bytes [{}]{guess}", head.join(" ")));
+        let guess = image::guess_format(bytes)
+            .map(|f| format!(" ({f:?}?)"))
+            .unwrap_or_default();
+        return Err(format!(
+            "not a PNG image: expected the PNG signature, found bytes [{}]{guess}",
+            head.join(" ")
+        ));
     }
     let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
         .map_err(|e| format!("cannot decode PNG: {e}"))?;
     if img.height() != cam.height || img.width() != cam.width {
         return Err(format!(
             "expected a {}×{} image (height×width, from meta/info.json), found {}×{}",
-            cam.height, cam.width, img.height(), img.width()
+            cam.height,
+            cam.width,
+            img.height(),
+            img.width()
         ));
     }
     Ok(img.into_rgb8())
@@ -692,7 +860,10 @@ pub mod writer {
     }
 
     fn io(path: &Path) -> impl Fn(std::io::Error) -> DataError + '_ {
-        move |source| DataError::Io { path: path.into(), source }
+        move |source| DataError::Io {
+            path: path.into(),
+            source,
+        }
     }
 
     /// Writes a complete dataset (meta files and one parquet per episode) under `dir`.
@@ -711,11 +882,23 @@ pub mod writer {
                 json!({"dtype": "image", "shape": [h, w, 3], "names": ["height", "width", "channel"]}),
             );
         }
-        features.insert(STATE.into(), json!({"dtype": "float32", "shape": [state_dim], "names": null}));
-        features.insert(ACTION.into(), json!({"dtype": "float32", "shape": [action_dim], "names": null}));
-        features.insert(TIMESTAMP.into(), json!({"dtype": "float32", "shape": [1], "names": null}));
+        features.insert(
+            STATE.into(),
+            json!({"dtype": "float32", "shape": [state_dim], "names": null}),
+        );
+        features.insert(
+            ACTION.into(),
+            json!({"dtype": "float32", "shape": [action_dim], "names": null}),
+        );
+        features.insert(
+            TIMESTAMP.into(),
+            json!({"dtype": "float32", "shape": [1], "names": null}),
+        );
         for k in [FRAME_INDEX, EPISODE_INDEX, INDEX, TASK_INDEX] {
-            features.insert(k.into(), json!({"dtype": "int64", "shape": [1], "names": null}));
+            features.insert(
+                k.into(),
+                json!({"dtype": "int64", "shape": [1], "names": null}),
+            );
         }
         let mut tasks: Vec<&str> = Vec::new();
         for e in episodes {
@@ -747,17 +930,28 @@ pub mod writer {
             let p = meta.join(name);
             std::fs::write(&p, text).map_err(io(&p))
         };
-        write("info.json", serde_json::to_string_pretty(&info).unwrap_or_default())?;
+        write(
+            "info.json",
+            serde_json::to_string_pretty(&info).unwrap_or_default(),
+        )?;
         write(
             "tasks.jsonl",
-            tasks.iter().enumerate().map(|(i, t)| json!({"task_index": i, "task": t}).to_string() + "\n").collect(),
+            tasks
+                .iter()
+                .enumerate()
+                .map(|(i, t)| json!({"task_index": i, "task": t}).to_string() + "\n")
+                .collect(),
         )?;
         write(
             "episodes.jsonl",
             episodes
                 .iter()
                 .enumerate()
-                .map(|(i, e)| json!({"episode_index": i, "tasks": [e.task], "length": e.states.len()}).to_string() + "\n")
+                .map(|(i, e)| {
+                    json!({"episode_index": i, "tasks": [e.task], "length": e.states.len()})
+                        .to_string()
+                        + "\n"
+                })
                 .collect(),
         )?;
         write(
@@ -786,7 +980,12 @@ pub mod writer {
     }
 
     /// The record batch of one episode, with the columns and types the recorder writes.
-    pub fn episode_batch(e: &EpisodeData, episode_index: usize, first_index: usize, task_index: usize) -> Result<RecordBatch, DataError> {
+    pub fn episode_batch(
+        e: &EpisodeData,
+        episode_index: usize,
+        first_index: usize,
+        task_index: usize,
+    ) -> Result<RecordBatch, DataError> {
         let n = e.states.len();
         let list = |rows: &[Vec<f32>]| -> ArrayRef {
             Arc::new(ListArray::from_iter_primitive::<Float32Type, _, _>(
@@ -800,13 +999,23 @@ pub mod writer {
         }
         columns.push((STATE.into(), list(&e.states)));
         columns.push((ACTION.into(), list(&e.actions)));
-        columns.push((TIMESTAMP.into(), Arc::new(Float32Array::from_iter_values((0..n).map(|i| i as f32 / 10.0)))));
-        let ints = |f: &dyn Fn(usize) -> usize| -> ArrayRef { Arc::new(Int64Array::from_iter_values((0..n).map(|i| f(i) as i64))) };
+        columns.push((
+            TIMESTAMP.into(),
+            Arc::new(Float32Array::from_iter_values(
+                (0..n).map(|i| i as f32 / 10.0),
+            )),
+        ));
+        let ints = |f: &dyn Fn(usize) -> usize| -> ArrayRef {
+            Arc::new(Int64Array::from_iter_values((0..n).map(|i| f(i) as i64)))
+        };
         columns.push((FRAME_INDEX.into(), ints(&|i| i)));
         columns.push((EPISODE_INDEX.into(), ints(&|_| episode_index)));
         columns.push((INDEX.into(), ints(&|i| first_index + i)));
         columns.push((TASK_INDEX.into(), ints(&|_| task_index)));
-        RecordBatch::try_from_iter(columns).map_err(|source| DataError::Arrow { path: "<episode batch>".into(), source })
+        RecordBatch::try_from_iter(columns).map_err(|source| DataError::Arrow {
+            path: "<episode batch>".into(),
+            source,
+        })
     }
 
     /// An image column, `struct<bytes: binary, path: string>`, from encoded images.
@@ -817,8 +1026,15 @@ pub mod writer {
             bytes.append_value(b);
             paths.append_value(format!("frame_{i:06}.png"));
         }
-        let fields = Fields::from(vec![Field::new("bytes", DataType::Binary, true), Field::new("path", DataType::Utf8, true)]);
-        Arc::new(StructArray::new(fields, vec![Arc::new(bytes.finish()), Arc::new(paths.finish())], None))
+        let fields = Fields::from(vec![
+            Field::new("bytes", DataType::Binary, true),
+            Field::new("path", DataType::Utf8, true),
+        ]);
+        Arc::new(StructArray::new(
+            fields,
+            vec![Arc::new(bytes.finish()), Arc::new(paths.finish())],
+            None,
+        ))
     }
 
     pub fn encode_png(img: &RgbImage) -> Vec<u8> {
@@ -834,8 +1050,13 @@ pub mod writer {
             std::fs::create_dir_all(parent).map_err(io(parent))?;
         }
         let file = File::create(path).map_err(io(path))?;
-        let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
-        let pq = |source| DataError::Parquet { path: path.into(), source };
+        let props = WriterProperties::builder()
+            .set_compression(Compression::SNAPPY)
+            .build();
+        let pq = |source| DataError::Parquet {
+            path: path.into(),
+            source,
+        };
         let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(pq)?;
         w.write(batch).map_err(pq)?;
         w.close().map_err(pq)?;
@@ -856,7 +1077,11 @@ pub fn synthetic_episode(task: &str, len: usize, tag: f32) -> writer::EpisodeDat
                     if x == 0 && y == 0 {
                         image::Rgb([(f % 256) as u8, tag as u8, ci as u8])
                     } else {
-                        image::Rgb([(x * 4) as u8, (y * 4) as u8, ((f * 3 + ci * 50) % 256) as u8])
+                        image::Rgb([
+                            (x * 4) as u8,
+                            (y * 4) as u8,
+                            ((f * 3 + ci * 50) % 256) as u8,
+                        ])
                     }
                 })
             })
@@ -866,7 +1091,9 @@ pub fn synthetic_episode(task: &str, len: usize, tag: f32) -> writer::EpisodeDat
     writer::EpisodeData {
         task: task.into(),
         states: (0..len).map(|f| vec![f as f32, tag, 0.0, 0.0]).collect(),
-        actions: (0..len).map(|f| vec![f as f32 + 0.5, tag, 0.0, 0.0]).collect(),
+        actions: (0..len)
+            .map(|f| vec![f as f32 + 0.5, tag, 0.0, 0.0])
+            .collect(),
         images,
     }
 }
@@ -879,7 +1106,11 @@ mod tests {
     use arrow_array::ListArray;
 
     fn write(dir: &Path, lens: &[usize]) {
-        let eps: Vec<_> = lens.iter().enumerate().map(|(i, &n)| synthetic_episode("pick the cube", n, i as f32)).collect();
+        let eps: Vec<_> = lens
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| synthetic_episode("pick the cube", n, i as f32))
+            .collect();
         write_dataset(dir, 10.0, &eps).unwrap();
     }
 
@@ -901,7 +1132,11 @@ mod tests {
                 cols.push((f.name().clone(), c.clone()));
             }
         }
-        write_parquet(&episode0(dir), &arrow_array::RecordBatch::try_from_iter(cols).unwrap()).unwrap();
+        write_parquet(
+            &episode0(dir),
+            &arrow_array::RecordBatch::try_from_iter(cols).unwrap(),
+        )
+        .unwrap();
     }
 
     fn open_err(dir: &Path) -> String {
@@ -936,9 +1171,17 @@ mod tests {
     #[test]
     fn data_path_template_expands_like_python_format() {
         let t = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet";
-        assert_eq!(format_data_path(t, 1, 1042).unwrap(), "data/chunk-001/episode_001042.parquet");
-        assert_eq!(format_data_path("e{episode_index}.parquet", 0, 7).unwrap(), "e7.parquet");
-        assert!(format_data_path("{video_key}/x", 0, 0).unwrap_err().contains("video_key"));
+        assert_eq!(
+            format_data_path(t, 1, 1042).unwrap(),
+            "data/chunk-001/episode_001042.parquet"
+        );
+        assert_eq!(
+            format_data_path("e{episode_index}.parquet", 0, 7).unwrap(),
+            "e7.parquet"
+        );
+        assert!(format_data_path("{video_key}/x", 0, 0)
+            .unwrap_err()
+            .contains("video_key"));
     }
 
     #[test]
@@ -947,7 +1190,10 @@ mod tests {
         write(tmp.path(), &[20]);
         std::fs::remove_file(tmp.path().join("meta/info.json")).unwrap();
         let e = open_err(tmp.path());
-        assert!(e.contains("meta/info.json") && e.contains("not found"), "{e}");
+        assert!(
+            e.contains("meta/info.json") && e.contains("not found"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -960,7 +1206,12 @@ mod tests {
         info["features"]["observation.images.wrist"]["dtype"] = "video".into();
         std::fs::write(&p, info.to_string()).unwrap();
         let e = open_err(tmp.path());
-        assert!(e.contains("meta/info.json") && e.contains("observation.images.wrist") && e.contains("video features are not supported yet"), "{e}");
+        assert!(
+            e.contains("meta/info.json")
+                && e.contains("observation.images.wrist")
+                && e.contains("video features are not supported yet"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -969,7 +1220,12 @@ mod tests {
         write(tmp.path(), &[20]);
         rewrite_column(tmp.path(), ACTION, None);
         let e = open_err(tmp.path());
-        assert!(e.contains("episode_000000.parquet") && e.contains("column \"action\"") && e.contains("missing"), "{e}");
+        assert!(
+            e.contains("episode_000000.parquet")
+                && e.contains("column \"action\"")
+                && e.contains("missing"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -981,8 +1237,16 @@ mod tests {
         ));
         rewrite_column(tmp.path(), STATE, Some(short));
         let e = open_err(tmp.path());
-        assert!(e.contains("episode_000000.parquet") && e.contains("row 3") && e.contains("observation.state"), "{e}");
-        assert!(e.contains("expected 4 values") && e.contains("found 3"), "{e}");
+        assert!(
+            e.contains("episode_000000.parquet")
+                && e.contains("row 3")
+                && e.contains("observation.state"),
+            "{e}"
+        );
+        assert!(
+            e.contains("expected 4 values") && e.contains("found 3"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -992,11 +1256,22 @@ mod tests {
         let e = synthetic_episode("pick the cube", 20, 0.0);
         let mut encoded: Vec<Vec<u8>> = e.images["table"].iter().map(encode_png).collect();
         let mut jpeg = std::io::Cursor::new(Vec::new());
-        e.images["table"][5].write_to(&mut jpeg, image::ImageFormat::Jpeg).unwrap();
+        e.images["table"][5]
+            .write_to(&mut jpeg, image::ImageFormat::Jpeg)
+            .unwrap();
         encoded[5] = jpeg.into_inner();
-        rewrite_column(tmp.path(), "observation.images.table", Some(image_column(&encoded)));
+        rewrite_column(
+            tmp.path(),
+            "observation.images.table",
+            Some(image_column(&encoded)),
+        );
         let e = open_err(tmp.path());
-        assert!(e.contains("episode_000000.parquet") && e.contains("row 5") && e.contains("observation.images.table"), "{e}");
+        assert!(
+            e.contains("episode_000000.parquet")
+                && e.contains("row 5")
+                && e.contains("observation.images.table"),
+            "{e}"
+        );
         assert!(e.contains("not a PNG"), "{e}");
     }
 
@@ -1007,18 +1282,34 @@ mod tests {
         let e = synthetic_episode("pick the cube", 20, 0.0);
         let mut encoded: Vec<Vec<u8>> = e.images["wrist"].iter().map(encode_png).collect();
         encoded[0] = encode_png(&RgbImage::new(32, 64));
-        rewrite_column(tmp.path(), "observation.images.wrist", Some(image_column(&encoded)));
+        rewrite_column(
+            tmp.path(),
+            "observation.images.wrist",
+            Some(image_column(&encoded)),
+        );
         let e = open_err(tmp.path());
-        assert!(e.contains("row 0") && e.contains("expected a 64×64") && e.contains("found 64×32"), "{e}");
+        assert!(
+            e.contains("row 0") && e.contains("expected a 64×64") && e.contains("found 64×32"),
+            "{e}"
+        );
     }
 
     #[test]
     fn rejects_a_column_of_the_wrong_type() {
         let tmp = tempfile::tempdir().unwrap();
         write(tmp.path(), &[20]);
-        rewrite_column(tmp.path(), TASK_INDEX, Some(Arc::new(arrow_array::StringArray::from(vec!["0"; 20]))));
+        rewrite_column(
+            tmp.path(),
+            TASK_INDEX,
+            Some(Arc::new(arrow_array::StringArray::from(vec!["0"; 20]))),
+        );
         let e = open_err(tmp.path());
-        assert!(e.contains("column \"task_index\"") && e.contains("expected int64") && e.contains("Utf8"), "{e}");
+        assert!(
+            e.contains("column \"task_index\"")
+                && e.contains("expected int64")
+                && e.contains("Utf8"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1027,21 +1318,48 @@ mod tests {
         write(tmp.path(), &[20, 25]);
         // length in episodes.jsonl vs rows of the file
         let p = tmp.path().join("meta/episodes.jsonl");
-        let text = std::fs::read_to_string(&p).unwrap().replace("\"length\":20", "\"length\":21");
+        let text = std::fs::read_to_string(&p)
+            .unwrap()
+            .replace("\"length\":20", "\"length\":21");
         std::fs::write(&p, text).unwrap();
         let e = open_err(tmp.path());
-        assert!(e.contains("meta/info.json") && e.contains("total_frames"), "{e}");
+        assert!(
+            e.contains("meta/info.json") && e.contains("total_frames"),
+            "{e}"
+        );
         let p2 = tmp.path().join("meta/info.json");
-        let text = std::fs::read_to_string(&p2).unwrap().replace("\"total_frames\": 45", "\"total_frames\": 46");
+        let text = std::fs::read_to_string(&p2)
+            .unwrap()
+            .replace("\"total_frames\": 45", "\"total_frames\": 46");
         std::fs::write(&p2, text).unwrap();
         let e = open_err(tmp.path());
-        assert!(e.contains("episode_000000.parquet") && e.contains("has 20 rows") && e.contains("length 21"), "{e}");
+        assert!(
+            e.contains("episode_000000.parquet")
+                && e.contains("has 20 rows")
+                && e.contains("length 21"),
+            "{e}"
+        );
         // a missing episode file
-        std::fs::write(&p, std::fs::read_to_string(&p).unwrap().replace("\"length\":21", "\"length\":20")).unwrap();
-        std::fs::write(&p2, std::fs::read_to_string(&p2).unwrap().replace("\"total_frames\": 46", "\"total_frames\": 45")).unwrap();
+        std::fs::write(
+            &p,
+            std::fs::read_to_string(&p)
+                .unwrap()
+                .replace("\"length\":21", "\"length\":20"),
+        )
+        .unwrap();
+        std::fs::write(
+            &p2,
+            std::fs::read_to_string(&p2)
+                .unwrap()
+                .replace("\"total_frames\": 46", "\"total_frames\": 45"),
+        )
+        .unwrap();
         std::fs::remove_file(tmp.path().join("data/chunk-000/episode_000001.parquet")).unwrap();
         let e = open_err(tmp.path());
-        assert!(e.contains("episode_000001.parquet") && e.contains("not found"), "{e}");
+        assert!(
+            e.contains("episode_000001.parquet") && e.contains("not found"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1049,9 +1367,16 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         write(tmp.path(), &[20]);
         let p = tmp.path().join("meta/tasks.jsonl");
-        std::fs::write(&p, "{\"task_index\": 0, \"task\": \"pick the cube\"}\n{\"task_index\": 1}\n").unwrap();
+        std::fs::write(
+            &p,
+            "{\"task_index\": 0, \"task\": \"pick the cube\"}\n{\"task_index\": 1}\n",
+        )
+        .unwrap();
         let e = open_err(tmp.path());
-        assert!(e.contains("meta/tasks.jsonl line 2") && e.contains("task"), "{e}");
+        assert!(
+            e.contains("meta/tasks.jsonl line 2") && e.contains("task"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1059,9 +1384,14 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         write(tmp.path(), &[20]);
         let p = tmp.path().join("meta/info.json");
-        let text = std::fs::read_to_string(&p).unwrap().replace("\"v2.1\"", "\"v3.0\"");
+        let text = std::fs::read_to_string(&p)
+            .unwrap()
+            .replace("\"v2.1\"", "\"v3.0\"");
         std::fs::write(&p, text).unwrap();
         let e = open_err(tmp.path());
-        assert!(e.contains("codebase_version") && e.contains("v3.0") && e.contains("v2.1"), "{e}");
+        assert!(
+            e.contains("codebase_version") && e.contains("v3.0") && e.contains("v2.1"),
+            "{e}"
+        );
     }
 }

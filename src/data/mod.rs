@@ -32,24 +32,50 @@ pub enum DataError {
     #[error("{}: {problem}", path.display())]
     Missing { path: PathBuf, problem: String },
     #[error("{}: cannot read: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{}{}: cannot parse: {source}", path.display(), line.map(|l| format!(" line {l}")).unwrap_or_default())]
-    Json { path: PathBuf, line: Option<usize>, source: serde_json::Error },
+    Json {
+        path: PathBuf,
+        line: Option<usize>,
+        source: serde_json::Error,
+    },
     /// A field of a meta file has a value this reader cannot use.
     #[error("{}: {field}: {problem}", path.display())]
-    Meta { path: PathBuf, field: String, problem: String },
+    Meta {
+        path: PathBuf,
+        field: String,
+        problem: String,
+    },
     #[error("{}: feature {feature:?} has dtype \"video\": video features are not supported yet (record frames with dtype \"image\", PNG bytes in the parquet files)", path.display())]
     VideoUnsupported { path: PathBuf, feature: String },
     #[error("{}: cannot read parquet: {source}", path.display())]
-    Parquet { path: PathBuf, source: parquet::errors::ParquetError },
+    Parquet {
+        path: PathBuf,
+        source: parquet::errors::ParquetError,
+    },
     #[error("{}: cannot decode parquet record batch: {source}", path.display())]
-    Arrow { path: PathBuf, source: arrow_schema::ArrowError },
+    Arrow {
+        path: PathBuf,
+        source: arrow_schema::ArrowError,
+    },
     /// A whole column is missing or has the wrong type.
     #[error("{}: column {column:?}: {problem}", path.display())]
-    Column { path: PathBuf, column: String, problem: String },
+    Column {
+        path: PathBuf,
+        column: String,
+        problem: String,
+    },
     /// One value of a column is wrong.
     #[error("{}: row {row}, column {column:?}: {problem}", path.display())]
-    Cell { path: PathBuf, row: usize, column: String, problem: String },
+    Cell {
+        path: PathBuf,
+        row: usize,
+        column: String,
+        problem: String,
+    },
     /// Datasets that cannot be used together, or a request the datasets cannot serve.
     #[error("{}: {problem}", path.display())]
     Incompatible { path: PathBuf, problem: String },

@@ -75,14 +75,20 @@ impl SampleConfig {
 /// Frame indices of a T-frame sample for target `frame`: `frame − (T−1)·stride, …, frame`,
 /// oldest first, each clamped at 0.
 pub fn history_frames(frame: usize, history_length: usize, stride: usize) -> Vec<usize> {
-    (0..history_length).rev().map(|back| frame.saturating_sub(back * stride)).collect()
+    (0..history_length)
+        .rev()
+        .map(|back| frame.saturating_sub(back * stride))
+        .collect()
 }
 
 /// Rows of the action target for `frame` in an episode of `len` frames: `frame … frame+k−1`,
 /// the last row repeated past the end; and which rows are such padding.
 pub fn action_rows(frame: usize, horizon: usize, len: usize) -> (Vec<usize>, Vec<bool>) {
     let last = len.saturating_sub(1);
-    (0..horizon).map(|j| (frame + j).min(last)).zip((0..horizon).map(|j| frame + j > last)).unzip()
+    (0..horizon)
+        .map(|j| (frame + j).min(last))
+        .zip((0..horizon).map(|j| frame + j > last))
+        .unzip()
 }
 
 /// How many frames of an episode of `len` frames are valid hard negatives for `anchor`.
@@ -125,19 +131,31 @@ impl Batch {
         self.samples.is_empty()
     }
     pub fn instructions(&self) -> Vec<&str> {
-        self.samples.iter().map(|s| s.instruction.as_str()).collect()
+        self.samples
+            .iter()
+            .map(|s| s.instruction.as_str())
+            .collect()
     }
     /// `[B, state_dim]` row-major.
     pub fn states(&self) -> Vec<f32> {
-        self.samples.iter().flat_map(|s| s.state.iter().copied()).collect()
+        self.samples
+            .iter()
+            .flat_map(|s| s.state.iter().copied())
+            .collect()
     }
     /// `[B, k, action_dim]` row-major.
     pub fn actions(&self) -> Vec<f32> {
-        self.samples.iter().flat_map(|s| s.actions.iter().copied()).collect()
+        self.samples
+            .iter()
+            .flat_map(|s| s.actions.iter().copied())
+            .collect()
     }
     /// `[B, k]` row-major.
     pub fn action_is_pad(&self) -> Vec<bool> {
-        self.samples.iter().flat_map(|s| s.action_is_pad.iter().copied()).collect()
+        self.samples
+            .iter()
+            .flat_map(|s| s.action_is_pad.iter().copied())
+            .collect()
     }
 }
 
@@ -169,7 +187,10 @@ impl MultiDataset {
     /// action widths.
     pub fn new(datasets: Vec<LeRobotDataset>, cfg: SampleConfig) -> Result<Self, DataError> {
         if datasets.is_empty() {
-            return Err(DataError::Incompatible { path: "<no dataset>".into(), problem: "training needs at least one dataset".into() });
+            return Err(DataError::Incompatible {
+                path: "<no dataset>".into(),
+                problem: "training needs at least one dataset".into(),
+            });
         }
         if cfg.history_length == 0 || cfg.action_horizon == 0 {
             return Err(DataError::Incompatible {
@@ -182,18 +203,32 @@ impl MultiDataset {
         }
         let mut camera_index = Vec::new();
         for d in &datasets {
-            let bad = |problem: String| DataError::Incompatible { path: d.root().into(), problem };
+            let bad = |problem: String| DataError::Incompatible {
+                path: d.root().into(),
+                problem,
+            };
             if d.state_dim() != cfg.state_dim {
-                return Err(bad(format!("observation.state has {} dimensions, the model expects {}", d.state_dim(), cfg.state_dim)));
+                return Err(bad(format!(
+                    "observation.state has {} dimensions, the model expects {}",
+                    d.state_dim(),
+                    cfg.state_dim
+                )));
             }
             if d.action_dim() != cfg.action_dim {
-                return Err(bad(format!("action has {} dimensions, the model expects {}", d.action_dim(), cfg.action_dim)));
+                return Err(bad(format!(
+                    "action has {} dimensions, the model expects {}",
+                    d.action_dim(),
+                    cfg.action_dim
+                )));
             }
             let mut idx = Vec::new();
             for spec in &cfg.cameras {
                 let have: Vec<&str> = d.cameras().iter().map(|c| c.name.as_str()).collect();
                 let i = d.camera_index(&spec.name).ok_or_else(|| {
-                    bad(format!("no camera {:?} (the model expects it; the dataset has {have:?})", spec.name))
+                    bad(format!(
+                        "no camera {:?} (the model expects it; the dataset has {have:?})",
+                        spec.name
+                    ))
                 })?;
                 let c = &d.cameras()[i];
                 if (c.height, c.width) != (spec.height, spec.width) {
@@ -206,7 +241,11 @@ impl MultiDataset {
             }
             camera_index.push(idx);
         }
-        Ok(MultiDataset { datasets, cfg, camera_index })
+        Ok(MultiDataset {
+            datasets,
+            cfg,
+            camera_index,
+        })
     }
 
     pub fn datasets(&self) -> &[LeRobotDataset] {
@@ -245,7 +284,11 @@ impl MultiDataset {
         let mut out = Vec::with_capacity(self.len());
         for (dataset, d) in self.datasets.iter().enumerate() {
             for (episode, ep) in d.episodes().iter().enumerate() {
-                out.extend((0..ep.len()).map(|frame| FrameRef { dataset, episode, frame }));
+                out.extend((0..ep.len()).map(|frame| FrameRef {
+                    dataset,
+                    episode,
+                    frame,
+                }));
             }
         }
         out
@@ -271,7 +314,10 @@ impl MultiDataset {
     /// One epoch of [`Self::frames`] shuffled by `(seed, epoch)` and cut into batches of
     /// `batch_size`; the last batch is shorter when the frames do not divide evenly.
     pub fn epoch_batches(&self, seed: u64, epoch: u64, batch_size: usize) -> Vec<Vec<FrameRef>> {
-        Self::shuffled(&self.frames(), seed, epoch).chunks(batch_size.max(1)).map(<[FrameRef]>::to_vec).collect()
+        Self::shuffled(&self.frames(), seed, epoch)
+            .chunks(batch_size.max(1))
+            .map(<[FrameRef]>::to_vec)
+            .collect()
     }
 
     fn episode_len(&self, f: FrameRef) -> usize {
@@ -279,14 +325,28 @@ impl MultiDataset {
     }
 
     fn check(&self, f: FrameRef) -> Result<&LeRobotDataset, DataError> {
-        let d = self.datasets.get(f.dataset).ok_or_else(|| DataError::Incompatible {
-            path: "<multi-dataset>".into(),
-            problem: format!("dataset {} does not exist ({} datasets)", f.dataset, self.datasets.len()),
-        })?;
-        let ep = d.episodes().get(f.episode).ok_or_else(|| DataError::Incompatible {
-            path: d.root().into(),
-            problem: format!("episode {} does not exist ({} episodes)", f.episode, d.episodes().len()),
-        })?;
+        let d = self
+            .datasets
+            .get(f.dataset)
+            .ok_or_else(|| DataError::Incompatible {
+                path: "<multi-dataset>".into(),
+                problem: format!(
+                    "dataset {} does not exist ({} datasets)",
+                    f.dataset,
+                    self.datasets.len()
+                ),
+            })?;
+        let ep = d
+            .episodes()
+            .get(f.episode)
+            .ok_or_else(|| DataError::Incompatible {
+                path: d.root().into(),
+                problem: format!(
+                    "episode {} does not exist ({} episodes)",
+                    f.episode,
+                    d.episodes().len()
+                ),
+            })?;
         if f.frame >= ep.len() {
             return Err(DataError::Incompatible {
                 path: ep.file.clone(),
@@ -299,7 +359,10 @@ impl MultiDataset {
     /// The frame's images, one per configured camera.
     pub fn images(&self, f: FrameRef) -> Result<Vec<RgbImage>, DataError> {
         let d = self.check(f)?;
-        self.camera_index[f.dataset].iter().map(|&c| d.image(f.episode, c, f.frame)).collect()
+        self.camera_index[f.dataset]
+            .iter()
+            .map(|&c| d.image(f.episode, c, f.frame))
+            .collect()
     }
 
     /// A T-frame sample without decoding images: for stage 2, whose frozen backbone's outputs
@@ -318,7 +381,10 @@ impl MultiDataset {
             frames,
             images: Vec::new(),
             state: ep.state(at.frame).to_vec(),
-            actions: rows.iter().flat_map(|&r| ep.action(r).iter().copied()).collect(),
+            actions: rows
+                .iter()
+                .flat_map(|&r| ep.action(r).iter().copied())
+                .collect(),
             action_is_pad,
         })
     }
@@ -326,16 +392,30 @@ impl MultiDataset {
     /// A T-frame sample with its images decoded.
     pub fn sample(&self, at: FrameRef) -> Result<Sample, DataError> {
         let mut s = self.sample_without_images(at)?;
-        s.images = s.frames.iter().map(|&f| self.images(f)).collect::<Result<_, _>>()?;
+        s.images = s
+            .frames
+            .iter()
+            .map(|&f| self.images(f))
+            .collect::<Result<_, _>>()?;
         Ok(s)
     }
 
     pub fn batch(&self, frames: &[FrameRef]) -> Result<Batch, DataError> {
-        Ok(Batch { samples: frames.iter().map(|&f| self.sample(f)).collect::<Result<_, _>>()? })
+        Ok(Batch {
+            samples: frames
+                .iter()
+                .map(|&f| self.sample(f))
+                .collect::<Result<_, _>>()?,
+        })
     }
 
     pub fn batch_without_images(&self, frames: &[FrameRef]) -> Result<Batch, DataError> {
-        Ok(Batch { samples: frames.iter().map(|&f| self.sample_without_images(f)).collect::<Result<_, _>>()? })
+        Ok(Batch {
+            samples: frames
+                .iter()
+                .map(|&f| self.sample_without_images(f))
+                .collect::<Result<_, _>>()?,
+        })
     }
 
     /// A hard negative for `anchor`: uniform among the frames of its episode at
@@ -349,12 +429,21 @@ impl MultiDataset {
         }
         let before = (anchor.frame + 1).saturating_sub(gap);
         let pick = rng.random_range(0..n);
-        let frame = if pick < before { pick } else { anchor.frame + gap + (pick - before) };
+        let frame = if pick < before {
+            pick
+        } else {
+            anchor.frame + gap + (pick - before)
+        };
         Some(FrameRef { frame, ..anchor })
     }
 
     /// A TCL triplet for `anchor`; `rng` draws the negative and the augmentations.
-    pub fn tcl_triplet<R: Rng + ?Sized>(&self, anchor: FrameRef, aug: &AugmentConfig, rng: &mut R) -> Result<TclTriplet, DataError> {
+    pub fn tcl_triplet<R: Rng + ?Sized>(
+        &self,
+        anchor: FrameRef,
+        aug: &AugmentConfig,
+        rng: &mut R,
+    ) -> Result<TclTriplet, DataError> {
         let d = self.check(anchor)?;
         let negative = self.tcl_negative(anchor, rng).ok_or_else(|| DataError::Incompatible {
             path: d.episodes()[anchor.episode].file.clone(),
@@ -385,9 +474,18 @@ impl MultiDataset {
     }
 
     /// Triplets for a batch of anchors, drawn from an RNG fixed by `(seed, step)`.
-    pub fn tcl_batch(&self, anchors: &[FrameRef], aug: &AugmentConfig, seed: u64, step: u64) -> Result<Vec<TclTriplet>, DataError> {
+    pub fn tcl_batch(
+        &self,
+        anchors: &[FrameRef],
+        aug: &AugmentConfig,
+        seed: u64,
+        step: u64,
+    ) -> Result<Vec<TclTriplet>, DataError> {
         let mut rng = epoch_rng(seed ^ TCL_STREAM, step);
-        anchors.iter().map(|&a| self.tcl_triplet(a, aug, &mut rng)).collect()
+        anchors
+            .iter()
+            .map(|&a| self.tcl_triplet(a, aug, &mut rng))
+            .collect()
     }
 }
 
@@ -407,7 +505,11 @@ mod tests {
     /// A dataset of one task with episodes of the given lengths; episode i carries tag
     /// `tag0 + i` in its state, action and pixel (0, 0).
     fn dataset(dir: &std::path::Path, task: &str, lens: &[usize], tag0: f32) -> LeRobotDataset {
-        let eps: Vec<_> = lens.iter().enumerate().map(|(i, &n)| synthetic_episode(task, n, tag0 + i as f32)).collect();
+        let eps: Vec<_> = lens
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| synthetic_episode(task, n, tag0 + i as f32))
+            .collect();
         write_dataset(dir, 10.0, &eps).unwrap();
         LeRobotDataset::open(dir).unwrap()
     }
@@ -429,7 +531,10 @@ mod tests {
     #[test]
     fn action_chunks_repeat_the_last_action_past_the_end() {
         let (rows, pad) = action_rows(30, 16, 40);
-        assert_eq!(rows, [30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 39, 39, 39, 39, 39, 39]);
+        assert_eq!(
+            rows,
+            [30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 39, 39, 39, 39, 39, 39]
+        );
         assert_eq!(pad.iter().filter(|p| **p).count(), 6);
         assert!(!pad[9] && pad[10]);
         let (rows, pad) = action_rows(0, 16, 40);
@@ -442,9 +547,16 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let d = dataset(tmp.path(), "pick the cube", &[30, 40], 0.0);
         let m = MultiDataset::new(vec![d], tiny_cfg()).unwrap();
-        let at = FrameRef { dataset: 0, episode: 1, frame: 35 };
+        let at = FrameRef {
+            dataset: 0,
+            episode: 1,
+            frame: 35,
+        };
         let s = m.sample(at).unwrap();
-        assert_eq!(s.frames.iter().map(|f| f.frame).collect::<Vec<_>>(), vec![0, 3, 19, 35]);
+        assert_eq!(
+            s.frames.iter().map(|f| f.frame).collect::<Vec<_>>(),
+            vec![0, 3, 19, 35]
+        );
         assert!(s.frames.iter().all(|f| f.episode == 1 && f.dataset == 0));
         assert_eq!(s.state, vec![35.0, 1.0, 0.0, 0.0]);
         assert_eq!(s.actions.len(), 16 * 4);
@@ -457,13 +569,21 @@ mod tests {
         for (t, frame) in [0, 3, 19, 35].into_iter().enumerate() {
             assert_eq!(s.images[t].len(), 2);
             for (c, img) in s.images[t].iter().enumerate() {
-                assert_eq!(img.get_pixel(0, 0).0, [frame as u8, 1, c as u8], "history {t}, camera {c}");
+                assert_eq!(
+                    img.get_pixel(0, 0).0,
+                    [frame as u8, 1, c as u8],
+                    "history {t}, camera {c}"
+                );
             }
         }
         let b = m.batch(&[at, FrameRef { frame: 0, ..at }]).unwrap();
         assert_eq!(b.states().len(), 2 * 4);
         assert_eq!(b.actions().len(), 2 * 16 * 4);
-        assert!(m.sample(FrameRef { frame: 40, ..at }).unwrap_err().to_string().contains("frame 40 does not exist"));
+        assert!(m
+            .sample(FrameRef { frame: 40, ..at })
+            .unwrap_err()
+            .to_string()
+            .contains("frame 40 does not exist"));
     }
 
     #[test]
@@ -473,7 +593,13 @@ mod tests {
         let mut cfg = tiny_cfg();
         cfg.cameras.reverse();
         let m = MultiDataset::new(vec![d], cfg).unwrap();
-        let imgs = m.images(FrameRef { dataset: 0, episode: 0, frame: 2 }).unwrap();
+        let imgs = m
+            .images(FrameRef {
+                dataset: 0,
+                episode: 0,
+                frame: 2,
+            })
+            .unwrap();
         assert_eq!(imgs[0].get_pixel(0, 0).0[2], 1); // wrist first
         assert_eq!(imgs[1].get_pixel(0, 0).0[2], 0);
     }
@@ -485,7 +611,11 @@ mod tests {
         let m = MultiDataset::new(vec![d], tiny_cfg()).unwrap();
         let mut rng = StdRng::seed_from_u64(11);
         // anchor 20 of 40 frames: valid negatives are 0..=4 and 36..=39
-        let anchor = FrameRef { dataset: 0, episode: 0, frame: 20 };
+        let anchor = FrameRef {
+            dataset: 0,
+            episode: 0,
+            frame: 20,
+        };
         let mut counts = [0usize; 40];
         for _ in 0..9000 {
             let n = m.tcl_negative(anchor, &mut rng).unwrap();
@@ -494,7 +624,10 @@ mod tests {
         }
         for (f, &c) in counts.iter().enumerate() {
             if f <= 4 || f >= 36 {
-                assert!((850..1150).contains(&c), "frame {f} drawn {c} times of 9000, expected ~1000");
+                assert!(
+                    (850..1150).contains(&c),
+                    "frame {f} drawn {c} times of 9000, expected ~1000"
+                );
             } else {
                 assert_eq!(c, 0, "frame {f} is within 16 frames of the anchor");
             }
@@ -508,10 +641,23 @@ mod tests {
         }
         // a 20-frame episode: frames 4..=15 have nothing 16 away
         let anchors = m.tcl_anchors();
-        let short: Vec<usize> = anchors.iter().filter(|a| a.episode == 1).map(|a| a.frame).collect();
+        let short: Vec<usize> = anchors
+            .iter()
+            .filter(|a| a.episode == 1)
+            .map(|a| a.frame)
+            .collect();
         assert_eq!(short, vec![0, 1, 2, 3, 16, 17, 18, 19]);
         assert_eq!(anchors.iter().filter(|a| a.episode == 0).count(), 40);
-        assert!(m.tcl_negative(FrameRef { dataset: 0, episode: 1, frame: 10 }, &mut rng).is_none());
+        assert!(m
+            .tcl_negative(
+                FrameRef {
+                    dataset: 0,
+                    episode: 1,
+                    frame: 10
+                },
+                &mut rng
+            )
+            .is_none());
     }
 
     #[test]
@@ -520,7 +666,10 @@ mod tests {
         let d = dataset(tmp.path(), "pick the cube", &[40], 0.0);
         let m = MultiDataset::new(vec![d], tiny_cfg()).unwrap();
         let anchors = m.tcl_anchors();
-        let aug = AugmentConfig { color_p: 1.0, ..AugmentConfig::default() };
+        let aug = AugmentConfig {
+            color_p: 1.0,
+            ..AugmentConfig::default()
+        };
         let a = m.tcl_batch(&anchors[..8], &aug, 42, 0).unwrap();
         let b = m.tcl_batch(&anchors[..8], &aug, 42, 0).unwrap();
         for (x, y) in a.iter().zip(&b) {
@@ -528,7 +677,10 @@ mod tests {
             assert_eq!(x.positive_images, y.positive_images);
             assert!(x.negative.frame.abs_diff(x.anchor.frame) >= 16);
             assert_eq!(x.anchor_images.len(), 2);
-            assert_eq!(x.negative_images[0].get_pixel(0, 0)[0] as usize, x.negative.frame);
+            assert_eq!(
+                x.negative_images[0].get_pixel(0, 0)[0] as usize,
+                x.negative.frame
+            );
             assert_eq!(x.positive_augment.len(), 2);
             assert!(x.positive_augment.iter().all(|p| p.color.is_some()));
             assert_ne!(x.positive_images[0], x.anchor_images[0]);
@@ -559,17 +711,31 @@ mod tests {
         let b = dataset(t2.path(), "swap the two cubes", &[30], 10.0);
         let m = MultiDataset::new(vec![a, b], tiny_cfg()).unwrap();
         assert_eq!(m.len(), 70);
-        assert_eq!(m.instructions(), vec!["pick the cube twice", "swap the two cubes"]);
+        assert_eq!(
+            m.instructions(),
+            vec!["pick the cube twice", "swap the two cubes"]
+        );
         let frames = MultiDataset::shuffled(&m.frames(), 1, 0);
         let batch = m.batch_without_images(&frames[..20]).unwrap();
         for s in &batch.samples {
-            let want = if s.at.dataset == 0 { "pick the cube twice" } else { "swap the two cubes" };
+            let want = if s.at.dataset == 0 {
+                "pick the cube twice"
+            } else {
+                "swap the two cubes"
+            };
             assert_eq!(s.instruction, want);
             assert!(s.images.is_empty());
-            let tag = if s.at.dataset == 0 { s.at.episode as f32 } else { 10.0 };
+            let tag = if s.at.dataset == 0 {
+                s.at.episode as f32
+            } else {
+                10.0
+            };
             assert_eq!(s.state[1], tag);
         }
-        assert!(batch.samples.iter().any(|s| s.at.dataset == 1) && batch.samples.iter().any(|s| s.at.dataset == 0));
+        assert!(
+            batch.samples.iter().any(|s| s.at.dataset == 1)
+                && batch.samples.iter().any(|s| s.at.dataset == 0)
+        );
         let stats = m.stats().unwrap();
         // state[0] is the frame index: 0..20 twice and 0..30
         let want = (2.0 * 190.0 + 435.0) / 70.0;
@@ -584,11 +750,19 @@ mod tests {
         let d = dataset(tmp.path(), "pick the cube", &[20], 0.0);
         let mut cfg = tiny_cfg();
         cfg.cameras[1].name = "side".into();
-        let e = MultiDataset::new(vec![d.clone()], cfg).unwrap_err().to_string();
-        assert!(e.contains(&tmp.path().display().to_string()) && e.contains("\"side\""), "{e}");
+        let e = MultiDataset::new(vec![d.clone()], cfg)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&tmp.path().display().to_string()) && e.contains("\"side\""),
+            "{e}"
+        );
         let mut cfg = tiny_cfg();
         cfg.state_dim = 6;
         let e = MultiDataset::new(vec![d], cfg).unwrap_err().to_string();
-        assert!(e.contains("observation.state has 4 dimensions, the model expects 6"), "{e}");
+        assert!(
+            e.contains("observation.state has 4 dimensions, the model expects 6"),
+            "{e}"
+        );
     }
 }

@@ -21,17 +21,16 @@ pub fn feature_stats<'a>(rows: impl IntoIterator<Item = &'a [f32]>, dim: usize) 
         }
     }
     if columns.first().is_none_or(Vec::is_empty) {
-        return FeatureStats {
-            mean: vec![0.0; dim],
-            std: vec![1.0; dim],
-            min: vec![-1.0; dim],
-            max: vec![1.0; dim],
-            q01: None,
-            q99: None,
-        };
+        return FeatureStats::identity(dim);
     }
-    let (mut mean, mut std, mut min, mut max, mut q01, mut q99) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut mean, mut std, mut min, mut max, mut q01, mut q99) = (
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    );
     for mut c in columns {
         let n = c.len() as f64;
         let m = c.iter().map(|&x| x as f64).sum::<f64>() / n;
@@ -44,7 +43,14 @@ pub fn feature_stats<'a>(rows: impl IntoIterator<Item = &'a [f32]>, dim: usize) 
         q01.push(quantile(&c, 0.01));
         q99.push(quantile(&c, 0.99));
     }
-    FeatureStats { mean, std, min, max, q01: Some(q01), q99: Some(q99) }
+    FeatureStats {
+        mean,
+        std,
+        min,
+        max,
+        q01: Some(q01),
+        q99: Some(q99),
+    }
 }
 
 /// Quantile `q` of sorted, non-empty values, interpolating linearly between neighbours.
@@ -76,7 +82,12 @@ pub fn compute_stats(datasets: &[LeRobotDataset]) -> Result<Stats, DataError> {
             });
         }
     }
-    let frames = || datasets.iter().flat_map(|d| d.episodes()).flat_map(|ep| (0..ep.len()).map(move |f| (ep, f)));
+    let frames = || {
+        datasets
+            .iter()
+            .flat_map(|d| d.episodes())
+            .flat_map(|ep| (0..ep.len()).map(move |f| (ep, f)))
+    };
     Ok(Stats {
         state: feature_stats(frames().map(|(ep, f)| ep.state(f)), sd),
         action: feature_stats(frames().map(|(ep, f)| ep.action(f)), ad),
@@ -89,7 +100,12 @@ mod tests {
 
     #[test]
     fn population_statistics_per_dimension() {
-        let rows: Vec<Vec<f32>> = vec![vec![1.0, -2.0], vec![3.0, -2.0], vec![5.0, 4.0], vec![7.0, 0.0]];
+        let rows: Vec<Vec<f32>> = vec![
+            vec![1.0, -2.0],
+            vec![3.0, -2.0],
+            vec![5.0, 4.0],
+            vec![7.0, 0.0],
+        ];
         let s = feature_stats(rows.iter().map(Vec::as_slice), 2);
         assert_eq!(s.mean, vec![4.0, 0.0]);
         // population variance of 1,3,5,7 is 5; of -2,-2,4,0 it is 6
@@ -105,7 +121,13 @@ mod tests {
     #[test]
     fn no_rows_give_identity_normalization() {
         let s = feature_stats(std::iter::empty(), 3);
-        let stats = Stats { state: s.clone(), action: s };
-        assert_eq!(stats.normalize_state(&[0.25, -0.5, 1.0]), vec![0.25, -0.5, 1.0]);
+        let stats = Stats {
+            state: s.clone(),
+            action: s,
+        };
+        assert_eq!(
+            stats.normalize_state(&[0.25, -0.5, 1.0]),
+            vec![0.25, -0.5, 1.0]
+        );
     }
 }

@@ -31,7 +31,9 @@ pub struct CountingAllocator;
 impl CountingAllocator {
     #[inline]
     fn added(size: usize) {
-        let now = CURRENT.fetch_add(size, Ordering::Relaxed).wrapping_add(size);
+        let now = CURRENT
+            .fetch_add(size, Ordering::Relaxed)
+            .wrapping_add(size);
         PEAK.fetch_max(now, Ordering::Relaxed);
     }
 

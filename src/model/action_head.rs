@@ -44,22 +44,42 @@ struct CategoryLinear {
 
 impl CategoryLinear {
     fn new(embodiments: usize, in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Self> {
-        let w = vb.get_with_hints((embodiments, in_dim, out_dim), "W", Init::Randn { mean: 0.0, stdev: INIT_STD })?;
+        let w = vb.get_with_hints(
+            (embodiments, in_dim, out_dim),
+            "W",
+            Init::Randn {
+                mean: 0.0,
+                stdev: INIT_STD,
+            },
+        )?;
         let b = vb.get_with_hints((embodiments, out_dim), "b", Init::Const(0.0))?;
-        Ok(CategoryLinear { w, b, name: vb.prefix() })
+        Ok(CategoryLinear {
+            w,
+            b,
+            name: vb.prefix(),
+        })
     }
 
     /// x [B, n, in] → [B, n, out] with embodiment `e`'s table.
     fn forward(&self, x: &Tensor, e: usize) -> Result<Tensor> {
         let (embodiments, in_dim, out_dim) = self.w.dims3()?;
         if e >= embodiments {
-            candle_core::bail!("{}: embodiment {e} out of range, the table has {embodiments}", self.name);
+            candle_core::bail!(
+                "{}: embodiment {e} out of range, the table has {embodiments}",
+                self.name
+            );
         }
         let (b, n, width) = x.dims3()?;
         if width != in_dim {
-            candle_core::bail!("{}: expected input width {in_dim}, found {width}", self.name);
+            candle_core::bail!(
+                "{}: expected input width {in_dim}, found {width}",
+                self.name
+            );
         }
-        let y = x.reshape((b * n, in_dim))?.matmul(&self.w.get(e)?)?.reshape((b, n, out_dim))?;
+        let y = x
+            .reshape((b * n, in_dim))?
+            .matmul(&self.w.get(e)?)?
+            .reshape((b, n, out_dim))?;
         y.broadcast_add(&self.b.get(e)?)
     }
 }
@@ -72,7 +92,13 @@ struct CategoryMlp {
 }
 
 impl CategoryMlp {
-    fn new(embodiments: usize, in_dim: usize, hidden: usize, out_dim: usize, vb: VarBuilder) -> Result<Self> {
+    fn new(
+        embodiments: usize,
+        in_dim: usize,
+        hidden: usize,
+        out_dim: usize,
+        vb: VarBuilder,
+    ) -> Result<Self> {
         Ok(CategoryMlp {
             layer1: CategoryLinear::new(embodiments, in_dim, hidden, vb.pp("layer1"))?,
             layer2: CategoryLinear::new(embodiments, hidden, out_dim, vb.pp("layer2"))?,
@@ -87,9 +113,12 @@ impl CategoryMlp {
 /// Reads a [B] tensor of timestep values to the host in f64; sinusoids are built there so that
 /// the arguments (up to ~1000 rad) keep full precision, and no gradient flows through t anyway.
 fn host_values(t: &Tensor, what: &str) -> Result<Vec<f64>> {
-    t.to_dtype(DType::F64)?
-        .to_vec1::<f64>()
-        .map_err(|e| candle_core::Error::Msg(format!("{what}: expected a [B] tensor, got {:?} ({e})", t.dims())))
+    t.to_dtype(DType::F64)?.to_vec1::<f64>().map_err(|e| {
+        candle_core::Error::Msg(format!(
+            "{what}: expected a [B] tensor, got {:?} ({e})",
+            t.dims()
+        ))
+    })
 }
 
 /// diffusers' `Timesteps(channels, flip_sin_to_cos=True, downscale_freq_shift=1)`:
@@ -97,7 +126,9 @@ fn host_values(t: &Tensor, what: &str) -> Result<Vec<f64>> {
 fn timestep_features(t: &[f64], channels: usize, dtype: DType, device: &Device) -> Result<Tensor> {
     let half = channels / 2;
     let denom = (half as f64 - 1.0).max(1.0);
-    let freqs: Vec<f64> = (0..half).map(|i| (-MAX_PERIOD.ln() * i as f64 / denom).exp()).collect();
+    let freqs: Vec<f64> = (0..half)
+        .map(|i| (-MAX_PERIOD.ln() * i as f64 / denom).exp())
+        .collect();
     let mut v = Vec::with_capacity(t.len() * channels);
     for &ti in t {
         v.extend(freqs.iter().map(|f| (ti * f).cos() as f32));
@@ -112,7 +143,9 @@ fn timestep_features(t: &[f64], channels: usize, dtype: DType, device: &Device) 
 /// GR00T's action-encoder `SinusoidalPositionalEncoding(w)`: f_i = exp(−ln(10⁴)·i/half), `[sin, cos]`.
 fn action_time_features(t: &[f64], width: usize, dtype: DType, device: &Device) -> Result<Tensor> {
     let half = width / 2;
-    let freqs: Vec<f64> = (0..half).map(|i| (-MAX_PERIOD.ln() * i as f64 / half as f64).exp()).collect();
+    let freqs: Vec<f64> = (0..half)
+        .map(|i| (-MAX_PERIOD.ln() * i as f64 / half as f64).exp())
+        .collect();
     let mut v = Vec::with_capacity(t.len() * 2 * half);
     for &ti in t {
         v.extend(freqs.iter().map(|f| (ti * f).sin() as f32));
@@ -163,7 +196,13 @@ struct Attention {
 }
 
 impl Attention {
-    fn new(dim: usize, context_dim: usize, heads: usize, head_dim: usize, vb: VarBuilder) -> Result<Self> {
+    fn new(
+        dim: usize,
+        context_dim: usize,
+        heads: usize,
+        head_dim: usize,
+        vb: VarBuilder,
+    ) -> Result<Self> {
         let inner = heads * head_dim;
         Ok(Attention {
             to_q: Linear::new(dim, inner, true, vb.pp("to_q"))?,
@@ -179,7 +218,8 @@ impl Attention {
         let q = split_heads(&self.to_q.forward(x)?, self.heads)?;
         let k = split_heads(&self.to_k.forward(context)?, self.heads)?;
         let v = split_heads(&self.to_v.forward(context)?, self.heads)?;
-        self.to_out.forward(&merge_heads(&attention(&q, &k, &v, None)?)?)
+        self.to_out
+            .forward(&merge_heads(&attention(&q, &k, &v, None)?)?)
     }
 }
 
@@ -246,11 +286,23 @@ struct DitBlock {
 }
 
 impl DitBlock {
-    fn new(dim: usize, heads: usize, head_dim: usize, cross_dim: Option<usize>, vb: VarBuilder) -> Result<Self> {
+    fn new(
+        dim: usize,
+        heads: usize,
+        head_dim: usize,
+        cross_dim: Option<usize>,
+        vb: VarBuilder,
+    ) -> Result<Self> {
         Ok(DitBlock {
             norm1_linear: Linear::new(dim, 2 * dim, true, vb.pp("norm1.linear"))?,
             norm: LayerNorm::new(dim, BLOCK_NORM_EPS, false, vb.pp("norm1.norm"))?,
-            attn1: Attention::new(dim, cross_dim.unwrap_or(dim), heads, head_dim, vb.pp("attn1"))?,
+            attn1: Attention::new(
+                dim,
+                cross_dim.unwrap_or(dim),
+                heads,
+                head_dim,
+                vb.pp("attn1"),
+            )?,
             norm3: LayerNorm::new(dim, BLOCK_NORM_EPS, false, vb.pp("norm3"))?,
             ff: FeedForward::new(dim, vb.pp("ff"))?,
             cross: cross_dim.is_some(),
@@ -263,8 +315,14 @@ impl DitBlock {
         let mod_ = self.norm1_linear.forward(silu_temb)?;
         let scale = mod_.narrow(1, 0, dim)?.unsqueeze(1)?;
         let shift = mod_.narrow(1, dim, dim)?.unsqueeze(1)?;
-        let h = self.norm.forward(x)?.broadcast_mul(&(scale + 1.0)?)?.broadcast_add(&shift)?;
-        let attn = self.attn1.forward(&h, if self.cross { Some(vl) } else { None })?;
+        let h = self
+            .norm
+            .forward(x)?
+            .broadcast_mul(&(scale + 1.0)?)?
+            .broadcast_add(&shift)?;
+        let attn = self
+            .attn1
+            .forward(&h, if self.cross { Some(vl) } else { None })?;
         let x = (x + attn)?;
         &x + self.ff.forward(&self.norm3.forward(&x)?)?
     }
@@ -324,10 +382,16 @@ impl ActionHead {
             );
         }
         if cfg.timestep_channels < 2 {
-            candle_core::bail!("action_head.timestep_channels {} must be at least 2", cfg.timestep_channels);
+            candle_core::bail!(
+                "action_head.timestep_channels {} must be at least 2",
+                cfg.timestep_channels
+            );
         }
         if cfg.input_embedding_dim % 2 != 0 {
-            candle_core::bail!("action_head.input_embedding_dim {} must be even (action-time sinusoid)", cfg.input_embedding_dim);
+            candle_core::bail!(
+                "action_head.input_embedding_dim {} must be even (action-time sinusoid)",
+                cfg.input_embedding_dim
+            );
         }
         if cfg.action_horizon > cfg.max_seq_len {
             candle_core::bail!(
@@ -339,18 +403,33 @@ impl ActionHead {
         let e = cfg.num_embodiments;
         let emb = cfg.input_embedding_dim;
         let vl_blocks = (0..cfg.vl_self_attention_layers)
-            .map(|i| VlBlock::new(vl_dim, cfg.dit_heads, vb.pp(format!("vl_self_attention.transformer_blocks.{i}"))))
+            .map(|i| {
+                VlBlock::new(
+                    vl_dim,
+                    cfg.dit_heads,
+                    vb.pp(format!("vl_self_attention.transformer_blocks.{i}")),
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
         let dit = vb.pp("model");
         let dit_blocks = (0..cfg.dit_layers)
             .map(|i| {
                 // Even blocks cross-attend to the VL tokens, odd ones self-attend (interleave_self_attention).
                 let cross = if i % 2 == 0 { Some(vl_dim) } else { None };
-                DitBlock::new(inner, cfg.dit_heads, cfg.dit_head_dim, cross, dit.pp(format!("transformer_blocks.{i}")))
+                DitBlock::new(
+                    inner,
+                    cfg.dit_heads,
+                    cfg.dit_head_dim,
+                    cross,
+                    dit.pp(format!("transformer_blocks.{i}")),
+                )
             })
             .collect::<Result<Vec<_>>>()?;
         let te = dit.pp("timestep_encoder.timestep_embedder");
-        let embed_init = Init::Randn { mean: 0.0, stdev: INIT_STD };
+        let embed_init = Init::Randn {
+            mean: 0.0,
+            stdev: INIT_STD,
+        };
         Ok(ActionHead {
             cfg: cfg.clone(),
             vl_dim,
@@ -362,11 +441,36 @@ impl ActionHead {
             norm_out: LayerNorm::new(inner, OUT_NORM_EPS, false, dit.pp("norm_out"))?,
             proj_out_1: Linear::new(inner, 2 * inner, true, dit.pp("proj_out_1"))?,
             proj_out_2: Linear::new(inner, cfg.dit_output_dim, true, dit.pp("proj_out_2"))?,
-            state_encoder: CategoryMlp::new(e, cfg.max_state_dim, cfg.hidden_size, emb, vb.pp("state_encoder"))?,
-            action_encoder: ActionEncoder::new(e, cfg.max_action_dim, emb, vb.pp("action_encoder"))?,
-            action_decoder: CategoryMlp::new(e, cfg.dit_output_dim, cfg.hidden_size, cfg.max_action_dim, vb.pp("action_decoder"))?,
-            future_tokens: vb.get_with_hints((cfg.future_tokens, emb), "future_tokens.weight", embed_init)?,
-            position_embedding: vb.get_with_hints((cfg.max_seq_len, emb), "position_embedding.weight", embed_init)?,
+            state_encoder: CategoryMlp::new(
+                e,
+                cfg.max_state_dim,
+                cfg.hidden_size,
+                emb,
+                vb.pp("state_encoder"),
+            )?,
+            action_encoder: ActionEncoder::new(
+                e,
+                cfg.max_action_dim,
+                emb,
+                vb.pp("action_encoder"),
+            )?,
+            action_decoder: CategoryMlp::new(
+                e,
+                cfg.dit_output_dim,
+                cfg.hidden_size,
+                cfg.max_action_dim,
+                vb.pp("action_decoder"),
+            )?,
+            future_tokens: vb.get_with_hints(
+                (cfg.future_tokens, emb),
+                "future_tokens.weight",
+                embed_init,
+            )?,
+            position_embedding: vb.get_with_hints(
+                (cfg.max_seq_len, emb),
+                "position_embedding.weight",
+                embed_init,
+            )?,
         })
     }
 
@@ -377,11 +481,17 @@ impl ActionHead {
     /// `vlln` + VL self-attention over the conditioning tokens [B, L, vl_dim]. It does not depend
     /// on the flow time, so it runs once per step and is reused by every Euler step.
     pub fn encode_vl(&self, vl: &Tensor) -> Result<Tensor> {
-        let (_, _, width) = vl
-            .dims3()
-            .map_err(|e| candle_core::Error::Msg(format!("action head VL features: expected [B, L, d], got {:?} ({e})", vl.dims())))?;
+        let (_, _, width) = vl.dims3().map_err(|e| {
+            candle_core::Error::Msg(format!(
+                "action head VL features: expected [B, L, d], got {:?} ({e})",
+                vl.dims()
+            ))
+        })?;
         if width != self.vl_dim {
-            candle_core::bail!("action head VL features: expected width {}, found {width}", self.vl_dim);
+            candle_core::bail!(
+                "action head VL features: expected width {}, found {width}",
+                self.vl_dim
+            );
         }
         let mut h = self.vlln.forward(vl)?;
         for block in &self.vl_blocks {
@@ -393,16 +503,34 @@ impl ActionHead {
     /// Predicted velocity [B, k, max_action_dim] for x_t [B, k, max_action_dim] at flow-time
     /// buckets `t_bucket` [B] (values in 0..num_timestep_buckets), given `encode_vl`'s output and
     /// the normalized, zero-padded state [B, max_state_dim].
-    pub fn velocity(&self, vl_encoded: &Tensor, state: &Tensor, x_t: &Tensor, t_bucket: &Tensor, embodiment: usize) -> Result<Tensor> {
+    pub fn velocity(
+        &self,
+        vl_encoded: &Tensor,
+        state: &Tensor,
+        x_t: &Tensor,
+        t_bucket: &Tensor,
+        embodiment: usize,
+    ) -> Result<Tensor> {
         let buckets = host_values(t_bucket, "t_bucket")?;
         self.velocity_at(vl_encoded, state, x_t, &buckets, embodiment)
     }
 
-    fn velocity_at(&self, vl: &Tensor, state: &Tensor, x_t: &Tensor, buckets: &[f64], e: usize) -> Result<Tensor> {
+    fn velocity_at(
+        &self,
+        vl: &Tensor,
+        state: &Tensor,
+        x_t: &Tensor,
+        buckets: &[f64],
+        e: usize,
+    ) -> Result<Tensor> {
         let cfg = &self.cfg;
-        let (b, k, a) = x_t
-            .dims3()
-            .map_err(|err| candle_core::Error::Msg(format!("x_t: expected [B, k, {}], got {:?} ({err})", cfg.max_action_dim, x_t.dims())))?;
+        let (b, k, a) = x_t.dims3().map_err(|err| {
+            candle_core::Error::Msg(format!(
+                "x_t: expected [B, k, {}], got {:?} ({err})",
+                cfg.max_action_dim,
+                x_t.dims()
+            ))
+        })?;
         if a != cfg.max_action_dim || k > cfg.max_seq_len || k == 0 {
             candle_core::bail!(
                 "x_t: expected [B, k ≤ {}, {}], found {:?}",
@@ -412,7 +540,11 @@ impl ActionHead {
             );
         }
         if state.dims() != [b, cfg.max_state_dim] {
-            candle_core::bail!("state: expected [{b}, {}], found {:?}", cfg.max_state_dim, state.dims());
+            candle_core::bail!(
+                "state: expected [{b}, {}], found {:?}",
+                cfg.max_state_dim,
+                state.dims()
+            );
         }
         if buckets.len() != b {
             candle_core::bail!("t_bucket: expected {b} values, found {}", buckets.len());
@@ -426,7 +558,11 @@ impl ActionHead {
             .forward(x_t, buckets, e)?
             .broadcast_add(&self.position_embedding.narrow(0, 0, k)?.unsqueeze(0)?)?;
         let (f, emb) = self.future_tokens.dims2()?;
-        let future = self.future_tokens.unsqueeze(0)?.broadcast_as((b, f, emb))?.contiguous()?;
+        let future = self
+            .future_tokens
+            .unsqueeze(0)?
+            .broadcast_as((b, f, emb))?
+            .contiguous()?;
         let tokens = Tensor::cat(&[&state_tok, &future, &action_tok], 1)?;
         let out = self.dit(&tokens, vl, buckets)?;
         let action_out = out.narrow(1, 1 + f, k)?;
@@ -435,8 +571,15 @@ impl ActionHead {
 
     /// The DiT over the state/future/action tokens, conditioned on the VL tokens and the time.
     fn dit(&self, tokens: &Tensor, vl: &Tensor, buckets: &[f64]) -> Result<Tensor> {
-        let feats = timestep_features(buckets, self.cfg.timestep_channels, tokens.dtype(), tokens.device())?;
-        let temb = self.time_linear_2.forward(&self.time_linear_1.forward(&feats)?.silu()?)?;
+        let feats = timestep_features(
+            buckets,
+            self.cfg.timestep_channels,
+            tokens.dtype(),
+            tokens.device(),
+        )?;
+        let temb = self
+            .time_linear_2
+            .forward(&self.time_linear_1.forward(&feats)?.silu()?)?;
         let silu_temb = temb.silu()?;
         let mut h = tokens.clone();
         for block in &self.dit_blocks {
@@ -447,7 +590,11 @@ impl ActionHead {
         // Unlike AdaLayerNorm, the output modulation is (shift, scale).
         let shift = mod_.narrow(1, 0, inner)?.unsqueeze(1)?;
         let scale = mod_.narrow(1, inner, inner)?.unsqueeze(1)?;
-        let h = self.norm_out.forward(&h)?.broadcast_mul(&(scale + 1.0)?)?.broadcast_add(&shift)?;
+        let h = self
+            .norm_out
+            .forward(&h)?
+            .broadcast_mul(&(scale + 1.0)?)?
+            .broadcast_add(&shift)?;
         self.proj_out_2.forward(&h)
     }
 
@@ -479,9 +626,20 @@ impl ActionHead {
     /// v = action − noise, bucket ⌊buckets·t⌋, MSE over the real action dims.
     /// `actions` and `noise` [B, k, A] (A ≤ max_action_dim, zero-padded inside), `state` [B, S],
     /// `t` [B] in [0, 1). The caller samples t = (0.999 − Beta(1.5, 1))/0.999.
-    pub fn flow_matching_loss(&self, vl: &Tensor, state: &Tensor, actions: &Tensor, noise: &Tensor, t: &Tensor) -> Result<Tensor> {
+    pub fn flow_matching_loss(
+        &self,
+        vl: &Tensor,
+        state: &Tensor,
+        actions: &Tensor,
+        noise: &Tensor,
+        t: &Tensor,
+    ) -> Result<Tensor> {
         if actions.dims() != noise.dims() {
-            candle_core::bail!("noise: expected the shape of actions {:?}, found {:?}", actions.dims(), noise.dims());
+            candle_core::bail!(
+                "noise: expected the shape of actions {:?}, found {:?}",
+                actions.dims(),
+                noise.dims()
+            );
         }
         let (b, _, a) = actions.dims3()?;
         if t.dims() != [b] {
@@ -489,7 +647,12 @@ impl ActionHead {
         }
         // GR00T discretises in f32: (t * buckets).long().
         let nb = self.cfg.num_timestep_buckets as f32;
-        let buckets: Vec<f64> = t.to_dtype(DType::F32)?.to_vec1::<f32>()?.iter().map(|&ti| (ti * nb).floor() as f64).collect();
+        let buckets: Vec<f64> = t
+            .to_dtype(DType::F32)?
+            .to_vec1::<f32>()?
+            .iter()
+            .map(|&ti| (ti * nb).floor() as f64)
+            .collect();
         let state = pad_last(state, self.cfg.max_state_dim, "state")?;
         let actions_p = pad_last(actions, self.cfg.max_action_dim, "actions")?;
         let noise_p = pad_last(noise, self.cfg.max_action_dim, "noise")?;
@@ -497,7 +660,9 @@ impl ActionHead {
         let x_t = (noise_p.broadcast_mul(&(1.0 - &tt)?)? + actions_p.broadcast_mul(&tt)?)?;
         let target = (actions - noise)?;
         let vl = self.encode_vl(vl)?;
-        let pred = self.velocity_at(&vl, &state, &x_t, &buckets, 0)?.narrow(D::Minus1, 0, a)?;
+        let pred = self
+            .velocity_at(&vl, &state, &x_t, &buckets, 0)?
+            .narrow(D::Minus1, 0, a)?;
         (pred - target)?.sqr()?.mean_all()
     }
 }
@@ -516,7 +681,10 @@ pub struct MomentProjector {
 impl MomentProjector {
     /// `vb` at `action_head.moment_to_repr`.
     pub fn new(dim: usize, vb: VarBuilder) -> Result<Self> {
-        Ok(MomentProjector { l0: Linear::new(dim, dim, true, vb.pp("0"))?, l2: Linear::new(dim, dim, true, vb.pp("2"))? })
+        Ok(MomentProjector {
+            l0: Linear::new(dim, dim, true, vb.pp("0"))?,
+            l2: Linear::new(dim, dim, true, vb.pp("2"))?,
+        })
     }
 
     /// moment_outputs [B, n_m, d] → unit vectors [B, d].
@@ -535,7 +703,11 @@ mod tests {
     use candle_nn::VarMap;
 
     fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f32> {
-        (a - b)?.abs()?.flatten_all()?.max(D::Minus1)?.to_scalar::<f32>()
+        (a - b)?
+            .abs()?
+            .flatten_all()?
+            .max(D::Minus1)?
+            .to_scalar::<f32>()
     }
 
     /// A smaller head than tiny so the tests run fast, same structure.
@@ -561,10 +733,19 @@ mod tests {
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
         let h = ActionHead::new(cfg, VL, vb.pp("action_head"))?;
         // Zero-initialised biases and unit norms would hide a missing term: perturb everything.
-        for (name, var) in varmap.data().lock().map_err(|e| candle_core::Error::Msg(e.to_string()))?.iter() {
+        for (name, var) in varmap
+            .data()
+            .lock()
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?
+            .iter()
+        {
             let t = var.as_tensor();
             let noise = Tensor::randn(0f32, 0.05, t.dims(), t.device())?;
-            let scale = if name.contains(".W") || name.ends_with(".weight") && t.rank() == 2 { 5.0 } else { 1.0 };
+            let scale = if name.contains(".W") || name.ends_with(".weight") && t.rank() == 2 {
+                5.0
+            } else {
+                1.0
+            };
             var.set(&((t * scale)? + noise)?)?;
         }
         Ok((h, varmap))
@@ -574,16 +755,37 @@ mod tests {
     fn weight_names_and_shapes_follow_gr00t() -> Result<()> {
         let cfg = small_cfg();
         let (_, varmap) = head(&cfg)?;
-        let data = varmap.data().lock().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        let data = varmap
+            .data()
+            .lock()
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         let p = "action_head.";
         for (name, shape) in [
             ("vlln.weight", vec![VL]),
-            ("vl_self_attention.transformer_blocks.0.norm1.bias", vec![VL]),
-            ("vl_self_attention.transformer_blocks.0.attn1.to_out.0.weight", vec![VL, VL]),
-            ("vl_self_attention.transformer_blocks.0.ff.net.0.proj.weight", vec![4 * VL, VL]),
-            ("model.timestep_encoder.timestep_embedder.linear_1.weight", vec![32, 16]),
-            ("model.timestep_encoder.timestep_embedder.linear_2.bias", vec![32]),
-            ("model.transformer_blocks.0.norm1.linear.weight", vec![64, 32]),
+            (
+                "vl_self_attention.transformer_blocks.0.norm1.bias",
+                vec![VL],
+            ),
+            (
+                "vl_self_attention.transformer_blocks.0.attn1.to_out.0.weight",
+                vec![VL, VL],
+            ),
+            (
+                "vl_self_attention.transformer_blocks.0.ff.net.0.proj.weight",
+                vec![4 * VL, VL],
+            ),
+            (
+                "model.timestep_encoder.timestep_embedder.linear_1.weight",
+                vec![32, 16],
+            ),
+            (
+                "model.timestep_encoder.timestep_embedder.linear_2.bias",
+                vec![32],
+            ),
+            (
+                "model.transformer_blocks.0.norm1.linear.weight",
+                vec![64, 32],
+            ),
             ("model.transformer_blocks.0.attn1.to_k.weight", vec![32, VL]),
             ("model.transformer_blocks.1.attn1.to_k.weight", vec![32, 32]),
             ("model.transformer_blocks.2.attn1.to_v.weight", vec![32, VL]),
@@ -600,10 +802,14 @@ mod tests {
             ("future_tokens.weight", vec![3, 32]),
             ("position_embedding.weight", vec![8, 32]),
         ] {
-            let v = data.get(&format!("{p}{name}")).unwrap_or_else(|| panic!("missing {p}{name}"));
+            let v = data
+                .get(&format!("{p}{name}"))
+                .unwrap_or_else(|| panic!("missing {p}{name}"));
             assert_eq!(v.dims(), shape.as_slice(), "{name}");
         }
-        assert!(data.keys().all(|k| !k.contains("norm3") || k.starts_with("action_head.vl_self_attention")));
+        assert!(data
+            .keys()
+            .all(|k| !k.contains("norm3") || k.starts_with("action_head.vl_self_attention")));
         Ok(())
     }
 
@@ -623,11 +829,21 @@ mod tests {
         let out = h.sample(&vl, &state, &noise)?;
         assert_eq!(out.dims(), &[2, 5, 4]);
         let other_state = h.sample(&vl, &(&state + 1.0)?, &noise)?;
-        assert!(max_abs_diff(&out, &other_state)? > 1e-4, "state does not reach the actions");
+        assert!(
+            max_abs_diff(&out, &other_state)? > 1e-4,
+            "state does not reach the actions"
+        );
         let other_vl = h.sample(&(&vl * -1.0)?, &state, &noise)?;
-        assert!(max_abs_diff(&out, &other_vl)? > 1e-4, "VL features do not reach the actions");
+        assert!(
+            max_abs_diff(&out, &other_vl)? > 1e-4,
+            "VL features do not reach the actions"
+        );
         // Batch rows are independent.
-        let first = h.sample(&vl.narrow(0, 0, 1)?, &state.narrow(0, 0, 1)?, &noise.narrow(0, 0, 1)?)?;
+        let first = h.sample(
+            &vl.narrow(0, 0, 1)?,
+            &state.narrow(0, 0, 1)?,
+            &noise.narrow(0, 0, 1)?,
+        )?;
         assert!(max_abs_diff(&first, &out.narrow(0, 0, 1)?)? < 1e-5);
         Ok(())
     }
@@ -642,7 +858,12 @@ mod tests {
         let state_p = pad_last(&state, cfg.max_state_dim, "state")?;
         let mut x = pad_last(&noise, cfg.max_action_dim, "noise")?;
         let n = cfg.num_inference_steps;
-        assert_eq!((0..n).map(|i| ActionHead::inference_bucket(i, n, 1000)).collect::<Vec<_>>(), vec![0.0, 250.0, 500.0, 750.0]);
+        assert_eq!(
+            (0..n)
+                .map(|i| ActionHead::inference_bucket(i, n, 1000))
+                .collect::<Vec<_>>(),
+            vec![0.0, 250.0, 500.0, 750.0]
+        );
         for i in 0..n {
             let t = Tensor::new(&[ActionHead::inference_bucket(i, n, 1000) as f32; 2], &dev)?;
             let v = h.velocity(&enc, &state_p, &x, &t, 0)?;
@@ -662,19 +883,31 @@ mod tests {
         let x = Tensor::randn(0f32, 1.0, (2, 3, 8), &dev)?;
         let lin = &h.action_encoder.w1;
         for e in 0..2 {
-            let expected = x.reshape((6, 8))?.matmul(&lin.w.get(e)?)?.broadcast_add(&lin.b.get(e)?)?.reshape((2, 3, 32))?;
+            let expected = x
+                .reshape((6, 8))?
+                .matmul(&lin.w.get(e)?)?
+                .broadcast_add(&lin.b.get(e)?)?
+                .reshape((2, 3, 32))?;
             assert!(max_abs_diff(&lin.forward(&x, e)?, &expected)? < 1e-6);
         }
         assert!(max_abs_diff(&lin.forward(&x, 0)?, &lin.forward(&x, 1)?)? > 1e-3);
         let err = lin.forward(&x, 2).unwrap_err().to_string();
-        assert!(err.contains("action_head.action_encoder.W1") && err.contains("embodiment 2"), "{err}");
+        assert!(
+            err.contains("action_head.action_encoder.W1") && err.contains("embodiment 2"),
+            "{err}"
+        );
         // The whole velocity differs between embodiments.
         let (vl, state, _) = inputs(2)?;
         let enc = h.encode_vl(&vl)?;
         let s = pad_last(&state, 8, "state")?;
         let xt = Tensor::randn(0f32, 1.0, (2, 5, 8), &dev)?;
         let t = Tensor::new(&[10f32, 900.0], &dev)?;
-        assert!(max_abs_diff(&h.velocity(&enc, &s, &xt, &t, 0)?, &h.velocity(&enc, &s, &xt, &t, 1)?)? > 1e-4);
+        assert!(
+            max_abs_diff(
+                &h.velocity(&enc, &s, &xt, &t, 0)?,
+                &h.velocity(&enc, &s, &xt, &t, 1)?
+            )? > 1e-4
+        );
         Ok(())
     }
 
@@ -688,7 +921,10 @@ mod tests {
         assert!((f[1][3] - (2.0f64 * 1e-4).cos() as f32).abs() < 1e-7);
         assert!((f[1][4] - 2f32.sin()).abs() < 1e-7);
         let a = action_time_features(&[3.0], 4, DType::F32, &dev)?.to_vec2::<f32>()?;
-        assert!((a[0][0] - 3f32.sin()).abs() < 1e-7 && (a[0][1] - (3.0f64 * 0.01).sin() as f32).abs() < 1e-7);
+        assert!(
+            (a[0][0] - 3f32.sin()).abs() < 1e-7
+                && (a[0][1] - (3.0f64 * 0.01).sin() as f32).abs() < 1e-7
+        );
         assert!((a[0][2] - 3f32.cos()).abs() < 1e-7);
         Ok(())
     }
@@ -706,8 +942,15 @@ mod tests {
         assert!(l0.is_finite() && l0 > 0.0);
         let grads = loss.backward()?;
         let vars = varmap.all_vars();
-        let with_grad = vars.iter().filter(|v| grads.get(v.as_tensor()).is_some()).count();
-        assert_eq!(with_grad, vars.len(), "every parameter of the head gets a gradient");
+        let with_grad = vars
+            .iter()
+            .filter(|v| grads.get(v.as_tensor()).is_some())
+            .count();
+        assert_eq!(
+            with_grad,
+            vars.len(),
+            "every parameter of the head gets a gradient"
+        );
         Ok(())
     }
 
@@ -716,9 +959,18 @@ mod tests {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
         let g = MomentProjector::new(16, vb.pp("action_head.moment_to_repr"))?;
-        let names: Vec<String> = varmap.data().lock().map_err(|e| candle_core::Error::Msg(e.to_string()))?.keys().cloned().collect();
+        let names: Vec<String> = varmap
+            .data()
+            .lock()
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?
+            .keys()
+            .cloned()
+            .collect();
         for n in ["0.weight", "0.bias", "2.weight", "2.bias"] {
-            assert!(names.contains(&format!("action_head.moment_to_repr.{n}")), "missing {n}: {names:?}");
+            assert!(
+                names.contains(&format!("action_head.moment_to_repr.{n}")),
+                "missing {n}: {names:?}"
+            );
         }
         let z = g.forward(&Tensor::randn(0f32, 1.0, (3, 4, 16), &Device::Cpu)?)?;
         assert_eq!(z.dims(), &[3, 16]);
@@ -736,13 +988,26 @@ mod tests {
         let h = ActionHead::new(&cfg.action_head, cfg.feature_dim(), vb.pp("action_head"))?;
         let dev = Device::Cpu;
         let vl = Tensor::randn(0f32, 1.0, (1, 10, 128), &dev)?;
-        let out = h.sample(&vl, &Tensor::zeros((1, 4), DType::F32, &dev)?, &Tensor::randn(0f32, 1.0, (1, 16, 4), &dev)?)?;
+        let out = h.sample(
+            &vl,
+            &Tensor::zeros((1, 4), DType::F32, &dev)?,
+            &Tensor::randn(0f32, 1.0, (1, 16, 4), &dev)?,
+        )?;
         assert_eq!(out.dims(), &[1, 16, 4]);
-        let err = h.sample(&vl, &Tensor::zeros((1, 9), DType::F32, &dev)?, &Tensor::zeros((1, 16, 4), DType::F32, &dev)?);
+        let err = h.sample(
+            &vl,
+            &Tensor::zeros((1, 9), DType::F32, &dev)?,
+            &Tensor::zeros((1, 16, 4), DType::F32, &dev)?,
+        );
         assert!(err.unwrap_err().to_string().contains("state: width 9"));
         let mut bad = cfg.action_head.clone();
         bad.input_embedding_dim = 64;
-        let err = ActionHead::new(&bad, 128, VarBuilder::from_varmap(&VarMap::new(), DType::F32, &dev)).unwrap_err();
+        let err = ActionHead::new(
+            &bad,
+            128,
+            VarBuilder::from_varmap(&VarMap::new(), DType::F32, &dev),
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("input_embedding_dim 64"));
         Ok(())
     }

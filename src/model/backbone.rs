@@ -37,15 +37,28 @@ impl Backbone {
         let bb = vb.pp("backbone");
         let eagle = bb.pp("eagle_model");
         let vision = VisionModel::new(&cfg.vision, eagle.pp("vision_model").pp("vision_model"))?;
-        let connector =
-            Linear::new(cfg.vision.hidden_size, cfg.language.hidden_size, true, eagle.pp("mlp1").pp("0"))?;
+        let connector = Linear::new(
+            cfg.vision.hidden_size,
+            cfg.language.hidden_size,
+            true,
+            eagle.pp("mlp1").pp("0"),
+        )?;
         let language = LanguageModel::new(&cfg.language, eagle.pp("language_model").pp("model"))?;
         let moment_tokens = bb.get_with_hints(
             (cfg.hamlet.moment_tokens, cfg.language.hidden_size),
             "moment_tokens",
-            Init::Randn { mean: 0.0, stdev: MOMENT_TOKEN_INIT_STD },
+            Init::Randn {
+                mean: 0.0,
+                stdev: MOMENT_TOKEN_INIT_STD,
+            },
         )?;
-        Ok(Backbone { vision, connector, language, moment_tokens, image_size: cfg.vision.image_size })
+        Ok(Backbone {
+            vision,
+            connector,
+            language,
+            moment_tokens,
+            image_size: cfg.vision.image_size,
+        })
     }
 
     /// The learned moment tokens [n_m, d] (trainable in the TCL stage).
@@ -86,10 +99,16 @@ impl Backbone {
         };
         let s = self.image_size;
         if c != 3 || h != s || w != s {
-            bail!("backbone images: expected [B, V, {s}, {s}, 3] (vision.image_size {s}), found {:?}", images.dims());
+            bail!(
+                "backbone images: expected [B, V, {s}, {s}, 3] (vision.image_size {s}), found {:?}",
+                images.dims()
+            );
         }
         if !images.dtype().is_float() {
-            bail!("backbone images: expected float pixels in 0..1, found dtype {:?}", images.dtype());
+            bail!(
+                "backbone images: expected float pixels in 0..1, found dtype {:?}",
+                images.dtype()
+            );
         }
         let dtype = self.moment_tokens.dtype();
         let pixels = images
@@ -105,7 +124,12 @@ impl Backbone {
 
     /// images [B, V, H, W, 3] (0..1, any V ≥ 1: the multi-frame baseline passes T·cameras views),
     /// tokens [B, L] (u32 or i64) → LM output [B, V·P + L (+ n_m), d].
-    pub fn forward(&self, images: &Tensor, tokens: &Tensor, with_moment_tokens: bool) -> Result<Tensor> {
+    pub fn forward(
+        &self,
+        images: &Tensor,
+        tokens: &Tensor,
+        with_moment_tokens: bool,
+    ) -> Result<Tensor> {
         let b = images.dims().first().copied().unwrap_or(0);
         let (tb, _) = tokens.dims2()?;
         if tb != b {
@@ -116,7 +140,12 @@ impl Backbone {
         let mut parts = vec![image, text];
         if with_moment_tokens {
             let (n_m, d) = self.moment_tokens.dims2()?;
-            parts.push(self.moment_tokens.unsqueeze(0)?.expand((b, n_m, d))?.to_dtype(parts[0].dtype())?);
+            parts.push(
+                self.moment_tokens
+                    .unsqueeze(0)?
+                    .expand((b, n_m, d))?
+                    .to_dtype(parts[0].dtype())?,
+            );
         }
         let seq = Tensor::cat(&parts, 1)?;
         self.language.forward_embeds(&seq)
@@ -130,7 +159,10 @@ impl Backbone {
         if s < n_m {
             bail!("backbone features: {s} rows cannot hold {n_m} moment tokens");
         }
-        Ok((features.narrow(1, 0, s - n_m)?, features.narrow(1, s - n_m, n_m)?))
+        Ok((
+            features.narrow(1, 0, s - n_m)?,
+            features.narrow(1, s - n_m, n_m)?,
+        ))
     }
 }
 
@@ -148,7 +180,8 @@ mod tests {
     }
 
     fn images(b: usize, v: usize, seed_shift: f64) -> Result<Tensor> {
-        (Tensor::rand(0f32, 1.0, (b, v, 64, 64, 3), &Device::Cpu)? * (1.0 - seed_shift))? + seed_shift / 2.0
+        (Tensor::rand(0f32, 1.0, (b, v, 64, 64, 3), &Device::Cpu)? * (1.0 - seed_shift))?
+            + seed_shift / 2.0
     }
 
     fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f32> {
@@ -158,7 +191,10 @@ mod tests {
     #[test]
     fn weight_names_follow_the_checkpoint_layout() -> Result<()> {
         let (_, cfg, varmap) = tiny()?;
-        let data = varmap.data().lock().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        let data = varmap
+            .data()
+            .lock()
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         for name in [
             "backbone.moment_tokens",
             "backbone.eagle_model.mlp1.0.weight",
@@ -175,11 +211,20 @@ mod tests {
             assert!(data.contains_key(name), "missing {name}");
         }
         let mt = &data["backbone.moment_tokens"];
-        assert_eq!(mt.dims(), &[cfg.hamlet.moment_tokens, cfg.language.hidden_size]);
+        assert_eq!(
+            mt.dims(),
+            &[cfg.hamlet.moment_tokens, cfg.language.hidden_size]
+        );
         // vision: 3 embedding tensors, 16 per layer, post-LN 2; connector 2;
         // LM: embed 1, 11 per layer, final norm 1; moment tokens 1.
-        let expected = 3 + 16 * cfg.vision.num_layers + 2 + 2 + 1 + 11 * cfg.language.num_layers + 1 + 1;
-        assert_eq!(data.len(), expected, "{:?}", data.keys().collect::<Vec<_>>());
+        let expected =
+            3 + 16 * cfg.vision.num_layers + 2 + 2 + 1 + 11 * cfg.language.num_layers + 1 + 1;
+        assert_eq!(
+            data.len(),
+            expected,
+            "{:?}",
+            data.keys().collect::<Vec<_>>()
+        );
         Ok(())
     }
 
@@ -199,7 +244,10 @@ mod tests {
     #[test]
     fn moment_tokens_do_not_change_the_prefix() -> Result<()> {
         let (bb, _, _) = tiny()?;
-        let (img, tokens) = (images(1, 2, 0.0)?, Tensor::new(&[[2u32, 3, 4]], &Device::Cpu)?);
+        let (img, tokens) = (
+            images(1, 2, 0.0)?,
+            Tensor::new(&[[2u32, 3, 4]], &Device::Cpu)?,
+        );
         let with = bb.forward(&img, &tokens, true)?;
         let without = bb.forward(&img, &tokens, false)?;
         let (prefix, moments) = bb.split_moments(&with)?;
@@ -209,7 +257,8 @@ mod tests {
     }
 
     #[test]
-    fn changing_the_image_changes_the_moment_rows_but_a_later_token_not_the_image_rows() -> Result<()> {
+    fn changing_the_image_changes_the_moment_rows_but_a_later_token_not_the_image_rows(
+    ) -> Result<()> {
         let (bb, _, _) = tiny()?;
         let tokens = Tensor::new(&[[2u32, 3, 4]], &Device::Cpu)?;
         let (a, b) = (images(1, 2, 0.0)?, images(1, 2, 0.5)?);
@@ -233,17 +282,27 @@ mod tests {
         let y = bb.forward(&images(1, 2, 0.0)?, &tokens, true)?;
         let (_, moments) = bb.split_moments(&y)?;
         let grads = moments.sqr()?.mean_all()?.backward()?;
-        let data = varmap.data().lock().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        let data = varmap
+            .data()
+            .lock()
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         for name in [
             "backbone.moment_tokens",
             "backbone.eagle_model.vision_model.vision_model.embeddings.patch_embedding.weight",
             "backbone.eagle_model.language_model.model.embed_tokens.weight",
             "backbone.eagle_model.language_model.model.layers.0.self_attn.q_norm.weight",
         ] {
-            let var = data.get(name).ok_or_else(|| candle_core::Error::Msg(format!("no var {name}")))?;
-            let g = grads.get(var.as_tensor()).ok_or_else(|| candle_core::Error::Msg(format!("no grad for {name}")))?;
+            let var = data
+                .get(name)
+                .ok_or_else(|| candle_core::Error::Msg(format!("no var {name}")))?;
+            let g = grads
+                .get(var.as_tensor())
+                .ok_or_else(|| candle_core::Error::Msg(format!("no grad for {name}")))?;
             let norm = g.sqr()?.sum_all()?.to_scalar::<f32>()?;
-            assert!(norm > 0.0 && norm.is_finite(), "{name}: gradient norm {norm}");
+            assert!(
+                norm > 0.0 && norm.is_finite(),
+                "{name}: gradient norm {norm}"
+            );
         }
         Ok(())
     }
@@ -275,7 +334,8 @@ mod tests {
         let dir = tempfile::tempdir().map_err(err)?;
         let cfg_path = dir.path().join("config.json");
         let out_path = dir.path().join("out.safetensors");
-        let json = serde_json::to_string(&cfg).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        let json =
+            serde_json::to_string(&cfg).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         std::fs::write(&cfg_path, json).map_err(err)?;
         let reference = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/reference");
         let script = r#"
@@ -309,16 +369,26 @@ save_file({k: np.ascontiguousarray(v) for k, v in w.items()}, sys.argv[3])
         }
         let tensors = candle_core::safetensors::load(&out_path, &Device::Cpu)?;
         let get = |name: &str| {
-            tensors.get(name).cloned().ok_or_else(|| candle_core::Error::Msg(format!("reference lacks {name}")))
+            tensors
+                .get(name)
+                .cloned()
+                .ok_or_else(|| candle_core::Error::Msg(format!("reference lacks {name}")))
         };
-        let (images, tokens, expected) = (get("test.images")?, get("test.tokens")?, get("test.output")?);
+        let (images, tokens, expected) = (
+            get("test.images")?,
+            get("test.tokens")?,
+            get("test.output")?,
+        );
         let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &Device::Cpu);
         let bb = Backbone::new(&cfg, vb)?;
         let ours = bb.forward(&images, &tokens, true)?;
         assert_eq!(ours.dims(), expected.dims());
         let diff = max_abs_diff(&ours, &expected)?;
         eprintln!("backbone vs NumPy reference: max abs diff {diff}");
-        assert!(diff < 2e-4, "backbone differs from the NumPy reference by {diff}");
+        assert!(
+            diff < 2e-4,
+            "backbone differs from the NumPy reference by {diff}"
+        );
         Ok(())
     }
 
@@ -332,7 +402,10 @@ save_file({k: np.ascontiguousarray(v) for k, v in w.items()}, sys.argv[3])
         let bytes = Tensor::zeros((1, 2, 64, 64, 3), DType::U8, &Device::Cpu)?;
         let err = bb.forward(&bytes, &tokens, true).unwrap_err().to_string();
         assert!(err.contains("float pixels"), "{err}");
-        let err = bb.forward(&images(2, 1, 0.0)?, &tokens, true).unwrap_err().to_string();
+        let err = bb
+            .forward(&images(2, 1, 0.0)?, &tokens, true)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("batch"), "{err}");
         Ok(())
     }

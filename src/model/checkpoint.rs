@@ -42,7 +42,11 @@ pub enum CheckpointError {
         cause: std::io::Error,
     },
     #[error("{path} is not a valid {what}: {message}")]
-    Parse { path: PathBuf, what: &'static str, message: String },
+    Parse {
+        path: PathBuf,
+        what: &'static str,
+        message: String,
+    },
     #[error("{path}: {message}")]
     Invalid { path: PathBuf, message: String },
     #[error("cannot build the model from the checkpoint: {0}")]
@@ -50,7 +54,10 @@ pub enum CheckpointError {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
-    move |cause| CheckpointError::Io { path: path.to_path_buf(), cause }
+    move |cause| CheckpointError::Io {
+        path: path.to_path_buf(),
+        cause,
+    }
 }
 
 /// Everything a checkpoint directory holds, in memory.
@@ -78,21 +85,29 @@ impl Checkpoint {
     pub fn load(dir: &Path) -> Result<Self, CheckpointError> {
         let config_path = dir.join(CONFIG_FILE);
         let text = std::fs::read_to_string(&config_path).map_err(io_err(&config_path))?;
-        let config: PolicyConfig = serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
-            path: config_path.clone(),
-            what: "policy config",
-            message: e.to_string(),
-        })?;
-        config.validate().map_err(|message| CheckpointError::Invalid { path: config_path.clone(), message })?;
+        let config: PolicyConfig =
+            serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
+                path: config_path.clone(),
+                what: "policy config",
+                message: e.to_string(),
+            })?;
+        config
+            .validate()
+            .map_err(|message| CheckpointError::Invalid {
+                path: config_path.clone(),
+                message,
+            })?;
 
         let tensors = load_tensors(dir)?;
 
         let tok_path = dir.join(TOKENIZER_FILE);
         let tok_bytes = std::fs::read(&tok_path).map_err(io_err(&tok_path))?;
-        let tokenizer = InstructionTokenizer::from_json_bytes(&tok_bytes).map_err(|e| CheckpointError::Parse {
-            path: tok_path.clone(),
-            what: "tokenizer (Hugging Face tokenizer.json)",
-            message: e.to_string(),
+        let tokenizer = InstructionTokenizer::from_json_bytes(&tok_bytes).map_err(|e| {
+            CheckpointError::Parse {
+                path: tok_path.clone(),
+                what: "tokenizer (Hugging Face tokenizer.json)",
+                message: e.to_string(),
+            }
         })?;
         if tokenizer.vocab_size() > config.language.vocab_size {
             return Err(CheckpointError::Invalid {
@@ -114,9 +129,17 @@ impl Checkpoint {
         })?;
         stats
             .validate(config.embodiment.state_dim, config.embodiment.action_dim)
-            .map_err(|e| CheckpointError::Invalid { path: stats_path, message: e.to_string() })?;
+            .map_err(|e| CheckpointError::Invalid {
+                path: stats_path,
+                message: e.to_string(),
+            })?;
 
-        Ok(Checkpoint { config, tensors, tokenizer, stats })
+        Ok(Checkpoint {
+            config,
+            tensors,
+            tokenizer,
+            stats,
+        })
     }
 
     /// Writes the directory with the weights stored as `dtype` (f16 or bf16 halve the file; the
@@ -127,7 +150,11 @@ impl Checkpoint {
             .iter()
             .map(|(name, t)| Ok((name.clone(), t.to_dtype(dtype)?)))
             .collect::<candle_core::Result<HashMap<_, _>>>()?;
-        Checkpoint { tensors: converted, ..self.clone() }.save(dir)
+        Checkpoint {
+            tensors: converted,
+            ..self.clone()
+        }
+        .save(dir)
     }
 
     /// Writes the directory (created if missing). Tensors are written as stored, so a
@@ -135,20 +162,24 @@ impl Checkpoint {
     pub fn save(&self, dir: &Path) -> Result<(), CheckpointError> {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         let config_path = dir.join(CONFIG_FILE);
-        let json = serde_json::to_string_pretty(&self.config).map_err(|e| CheckpointError::Parse {
-            path: config_path.clone(),
-            what: "policy config",
-            message: e.to_string(),
-        })?;
+        let json =
+            serde_json::to_string_pretty(&self.config).map_err(|e| CheckpointError::Parse {
+                path: config_path.clone(),
+                what: "policy config",
+                message: e.to_string(),
+            })?;
         std::fs::write(&config_path, json + "\n").map_err(io_err(&config_path))?;
         let weights = dir.join(WEIGHTS_FILE);
         candle_core::safetensors::save(&self.tensors, &weights)?;
         let tok_path = dir.join(TOKENIZER_FILE);
-        let tok = self.tokenizer.to_json_string().map_err(|e| CheckpointError::Parse {
-            path: tok_path.clone(),
-            what: "tokenizer",
-            message: e.to_string(),
-        })?;
+        let tok = self
+            .tokenizer
+            .to_json_string()
+            .map_err(|e| CheckpointError::Parse {
+                path: tok_path.clone(),
+                what: "tokenizer",
+                message: e.to_string(),
+            })?;
         std::fs::write(&tok_path, tok).map_err(io_err(&tok_path))?;
         let stats_path = dir.join(STATS_FILE);
         let stats = self.stats.to_json().map_err(|e| CheckpointError::Parse {
@@ -162,7 +193,7 @@ impl Checkpoint {
 
     /// A VarBuilder over the stored tensors that checks every request by name and shape.
     pub fn var_builder(&self) -> VarBuilder<'static> {
-        VarBuilder::from_backend(Box::new(CheckedTensors { tensors: self.tensors.clone() }), DType::F32, Device::Cpu)
+        checked_var_builder(self.tensors.clone())
     }
 
     /// A random-init checkpoint of `config`: every tensor drawn from its init (Linear
@@ -170,14 +201,32 @@ impl Checkpoint {
     /// (seed, tensor name); the tokenizer's closed vocabulary is built from
     /// `config.embodiment.instructions`; identity normalization statistics.
     pub fn random_init(config: &PolicyConfig, seed: u64) -> Result<Self, CheckpointError> {
-        config.validate().map_err(|message| CheckpointError::Invalid { path: PathBuf::from(CONFIG_FILE), message })?;
-        let instructions: Vec<&str> = config.embodiment.instructions.iter().map(String::as_str).collect();
-        let tokenizer = InstructionTokenizer::build_word_level(&instructions)
-            .map_err(|e| CheckpointError::Invalid { path: PathBuf::from(TOKENIZER_FILE), message: e.to_string() })?;
+        config
+            .validate()
+            .map_err(|message| CheckpointError::Invalid {
+                path: PathBuf::from(CONFIG_FILE),
+                message,
+            })?;
+        let instructions: Vec<&str> = config
+            .embodiment
+            .instructions
+            .iter()
+            .map(String::as_str)
+            .collect();
+        let tokenizer = InstructionTokenizer::build_word_level(&instructions).map_err(|e| {
+            CheckpointError::Invalid {
+                path: PathBuf::from(TOKENIZER_FILE),
+                message: e.to_string(),
+            }
+        })?;
         if tokenizer.vocab_size() > config.language.vocab_size {
             return Err(CheckpointError::Invalid {
                 path: PathBuf::from(TOKENIZER_FILE),
-                message: format!("the instructions need {} words but language.vocab_size is {}", tokenizer.vocab_size(), config.language.vocab_size),
+                message: format!(
+                    "the instructions need {} words but language.vocab_size is {}",
+                    tokenizer.vocab_size(),
+                    config.language.vocab_size
+                ),
             });
         }
         let tensors = init_tensors(seed, |vb| {
@@ -189,7 +238,12 @@ impl Checkpoint {
             Ok(())
         })?;
         let stats = Stats::identity(config.embodiment.state_dim, config.embodiment.action_dim);
-        Ok(Checkpoint { config: config.clone(), tensors, tokenizer, stats })
+        Ok(Checkpoint {
+            config: config.clone(),
+            tensors,
+            tokenizer,
+            stats,
+        })
     }
 
     /// The built-in default model of `hamlet serve`: a seeded random-init `hamlet-tiny` for
@@ -211,34 +265,50 @@ fn load_tensors(dir: &Path) -> Result<HashMap<String, Tensor>, CheckpointError> 
         vec![single]
     } else if index.exists() {
         let text = std::fs::read_to_string(&index).map_err(io_err(&index))?;
-        let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
-            path: index.clone(),
-            what: "safetensors index",
-            message: e.to_string(),
-        })?;
-        let map = value.get("weight_map").and_then(|m| m.as_object()).ok_or_else(|| CheckpointError::Invalid {
-            path: index.clone(),
-            message: "expected an object field \"weight_map\" mapping tensor names to shard files".into(),
-        })?;
-        let mut shards: Vec<String> = map.values().filter_map(|v| v.as_str().map(String::from)).collect();
+        let value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
+                path: index.clone(),
+                what: "safetensors index",
+                message: e.to_string(),
+            })?;
+        let map = value
+            .get("weight_map")
+            .and_then(|m| m.as_object())
+            .ok_or_else(|| CheckpointError::Invalid {
+                path: index.clone(),
+                message:
+                    "expected an object field \"weight_map\" mapping tensor names to shard files"
+                        .into(),
+            })?;
+        let mut shards: Vec<String> = map
+            .values()
+            .filter_map(|v| v.as_str().map(String::from))
+            .collect();
         shards.sort();
         shards.dedup();
         shards.into_iter().map(|s| dir.join(s)).collect()
     } else {
         return Err(CheckpointError::Invalid {
             path: dir.to_path_buf(),
-            message: format!("no {WEIGHTS_FILE} or {WEIGHTS_INDEX_FILE} in the checkpoint directory"),
+            message: format!(
+                "no {WEIGHTS_FILE} or {WEIGHTS_INDEX_FILE} in the checkpoint directory"
+            ),
         });
     };
     let mut tensors = HashMap::new();
     for file in files {
         if !file.exists() {
-            return Err(CheckpointError::Invalid { path: file, message: "weight shard listed in the index is missing".into() });
+            return Err(CheckpointError::Invalid {
+                path: file,
+                message: "weight shard listed in the index is missing".into(),
+            });
         }
-        let loaded = candle_core::safetensors::load(&file, &Device::Cpu).map_err(|e| CheckpointError::Parse {
-            path: file.clone(),
-            what: "safetensors file",
-            message: e.to_string(),
+        let loaded = candle_core::safetensors::load(&file, &Device::Cpu).map_err(|e| {
+            CheckpointError::Parse {
+                path: file.clone(),
+                what: "safetensors file",
+                message: e.to_string(),
+            }
         })?;
         for (name, t) in loaded {
             let t = match t.dtype() {
@@ -257,6 +327,17 @@ fn load_tensors(dir: &Path) -> Result<HashMap<String, Tensor>, CheckpointError> 
     Ok(tensors)
 }
 
+/// A VarBuilder over `tensors` in which every request must name a stored tensor of exactly the
+/// requested shape; a miss is an error naming the tensor and both shapes. Tensors already of
+/// the requested dtype come back as themselves, so training `Var`s keep receiving gradients.
+pub fn checked_var_builder(tensors: HashMap<String, Tensor>) -> VarBuilder<'static> {
+    VarBuilder::from_backend(
+        Box::new(CheckedTensors { tensors }),
+        DType::F32,
+        Device::Cpu,
+    )
+}
+
 /// VarBuilder backend over loaded tensors: every request must name a stored tensor of exactly
 /// the requested shape.
 struct CheckedTensors {
@@ -264,21 +345,34 @@ struct CheckedTensors {
 }
 
 impl candle_nn::var_builder::SimpleBackend for CheckedTensors {
-    fn get(&self, s: Shape, name: &str, _h: Init, dtype: DType, dev: &Device) -> candle_core::Result<Tensor> {
+    fn get(
+        &self,
+        s: Shape,
+        name: &str,
+        _h: Init,
+        dtype: DType,
+        dev: &Device,
+    ) -> candle_core::Result<Tensor> {
         let t = self.tensors.get(name).ok_or_else(|| {
-            candle_core::Error::Msg(format!("checkpoint is missing tensor `{name}` (expected shape {:?})", s.dims()))
+            candle_core::Error::Msg(format!(
+                "checkpoint is missing tensor `{name}` (expected shape {:?})",
+                s.dims()
+            ))
         })?;
         if t.shape() != &s {
-            candle_core::bail!("checkpoint tensor `{name}` has shape {:?}; expected {:?}", t.dims(), s.dims());
+            candle_core::bail!(
+                "checkpoint tensor `{name}` has shape {:?}; expected {:?}",
+                t.dims(),
+                s.dims()
+            );
         }
         t.to_dtype(dtype)?.to_device(dev)
     }
 
     fn get_unchecked(&self, name: &str, dtype: DType, dev: &Device) -> candle_core::Result<Tensor> {
-        let t = self
-            .tensors
-            .get(name)
-            .ok_or_else(|| candle_core::Error::Msg(format!("checkpoint is missing tensor `{name}`")))?;
+        let t = self.tensors.get(name).ok_or_else(|| {
+            candle_core::Error::Msg(format!("checkpoint is missing tensor `{name}`"))
+        })?;
         t.to_dtype(dtype)?.to_device(dev)
     }
 
@@ -293,9 +387,18 @@ pub fn init_tensors(
     build: impl FnOnce(VarBuilder) -> candle_core::Result<()>,
 ) -> candle_core::Result<HashMap<String, Tensor>> {
     let created = Arc::new(Mutex::new(HashMap::new()));
-    let backend = SeededInit { seed, created: created.clone() };
-    build(VarBuilder::from_backend(Box::new(backend), DType::F32, Device::Cpu))?;
-    let mut guard = created.lock().map_err(|_| candle_core::Error::Msg("init lock poisoned".into()))?;
+    let backend = SeededInit {
+        seed,
+        created: created.clone(),
+    };
+    build(VarBuilder::from_backend(
+        Box::new(backend),
+        DType::F32,
+        Device::Cpu,
+    ))?;
+    let mut guard = created
+        .lock()
+        .map_err(|_| candle_core::Error::Msg("init lock poisoned".into()))?;
     Ok(std::mem::take(&mut *guard))
 }
 
@@ -309,22 +412,27 @@ struct SeededInit {
 impl SeededInit {
     fn draw(&self, shape: &Shape, name: &str, init: Init) -> candle_core::Result<Tensor> {
         let n = shape.elem_count();
-        let mut rng = rand::rngs::StdRng::seed_from_u64(self.seed ^ crate::model::policy::noise_seed(name, 0));
+        let mut rng = rand::rngs::StdRng::seed_from_u64(
+            self.seed ^ crate::model::policy::noise_seed(name, 0),
+        );
         let values: Vec<f32> = match init {
             Init::Const(v) => vec![v as f32; n],
             Init::Randn { mean, stdev } => {
-                let normal = Normal::new(mean, stdev).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+                let normal =
+                    Normal::new(mean, stdev).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
                 (0..n).map(|_| normal.sample(&mut rng) as f32).collect()
             }
             Init::Uniform { lo, up } => {
-                let uniform = Uniform::new(lo, up).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+                let uniform =
+                    Uniform::new(lo, up).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
                 (0..n).map(|_| uniform.sample(&mut rng) as f32).collect()
             }
             Init::Kaiming { .. } => {
                 // Only reached by candle_nn's own layers; ours pass explicit N(0, 0.02) hints.
                 let fan_in = shape.dims().iter().skip(1).product::<usize>().max(1) as f64;
                 let bound = (1.0 / fan_in).sqrt();
-                let uniform = Uniform::new(-bound, bound).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+                let uniform = Uniform::new(-bound, bound)
+                    .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
                 (0..n).map(|_| uniform.sample(&mut rng) as f32).collect()
             }
         };
@@ -333,11 +441,25 @@ impl SeededInit {
 }
 
 impl candle_nn::var_builder::SimpleBackend for SeededInit {
-    fn get(&self, s: Shape, name: &str, h: Init, dtype: DType, dev: &Device) -> candle_core::Result<Tensor> {
-        let mut created = self.created.lock().map_err(|_| candle_core::Error::Msg("init lock poisoned".into()))?;
+    fn get(
+        &self,
+        s: Shape,
+        name: &str,
+        h: Init,
+        dtype: DType,
+        dev: &Device,
+    ) -> candle_core::Result<Tensor> {
+        let mut created = self
+            .created
+            .lock()
+            .map_err(|_| candle_core::Error::Msg("init lock poisoned".into()))?;
         if let Some(t) = created.get(name) {
             if t.shape() != &s {
-                candle_core::bail!("tensor `{name}` requested with shape {:?} and {:?}", t.dims(), s.dims());
+                candle_core::bail!(
+                    "tensor `{name}` requested with shape {:?} and {:?}",
+                    t.dims(),
+                    s.dims()
+                );
             }
             return t.to_dtype(dtype)?.to_device(dev);
         }
@@ -346,7 +468,12 @@ impl candle_nn::var_builder::SimpleBackend for SeededInit {
         t.to_dtype(dtype)?.to_device(dev)
     }
 
-    fn get_unchecked(&self, name: &str, _dtype: DType, _dev: &Device) -> candle_core::Result<Tensor> {
+    fn get_unchecked(
+        &self,
+        name: &str,
+        _dtype: DType,
+        _dev: &Device,
+    ) -> candle_core::Result<Tensor> {
         candle_core::bail!("random init cannot provide `{name}` without a shape")
     }
 
@@ -361,7 +488,13 @@ mod tests {
     use crate::model::policy::Policy;
 
     fn bytes(t: &Tensor) -> Vec<u32> {
-        t.flatten_all().unwrap().to_vec1::<f32>().unwrap().into_iter().map(f32::to_bits).collect()
+        t.flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap()
+            .into_iter()
+            .map(f32::to_bits)
+            .collect()
     }
 
     #[test]
@@ -374,12 +507,18 @@ mod tests {
         assert_eq!(back.stats, ckpt.stats);
         assert_eq!(back.tensors.len(), ckpt.tensors.len());
         for (name, t) in &ckpt.tensors {
-            let u = back.tensors.get(name).unwrap_or_else(|| panic!("{name} lost in the round trip"));
+            let u = back
+                .tensors
+                .get(name)
+                .unwrap_or_else(|| panic!("{name} lost in the round trip"));
             assert_eq!(t.dims(), u.dims(), "{name}");
             assert_eq!(bytes(t), bytes(u), "{name} changed in the round trip");
         }
         let words = "pick up the cube and place it on the other side, twice, then return";
-        assert_eq!(back.tokenizer.encode(words).unwrap(), ckpt.tokenizer.encode(words).unwrap());
+        assert_eq!(
+            back.tokenizer.encode(words).unwrap(),
+            ckpt.tokenizer.encode(words).unwrap()
+        );
     }
 
     #[test]
@@ -391,9 +530,15 @@ mod tests {
         assert_eq!(bytes(&a.tensors[name]), bytes(&b.tensors[name]));
         assert_ne!(bytes(&a.tensors[name]), bytes(&c.tensors[name]));
         // Init hints are honoured: norms start at one, Linear weights at std 0.02.
-        let norm = a.tensors["memory_transformer.final_norm.weight"].to_vec1::<f32>().unwrap();
+        let norm = a.tensors["memory_transformer.final_norm.weight"]
+            .to_vec1::<f32>()
+            .unwrap();
         assert!(norm.iter().all(|v| *v == 1.0));
-        let w = a.tensors[name].flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let w = a.tensors[name]
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         let std = (w.iter().map(|v| v * v).sum::<f32>() / w.len() as f32).sqrt();
         assert!((std - 0.02).abs() < 0.002, "std {std}");
     }
@@ -402,25 +547,42 @@ mod tests {
     fn a_missing_tensor_is_named() {
         let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 0).unwrap();
         ckpt.tensors.remove("action_head.model.proj_out_2.weight");
-        let err = Policy::from_checkpoint(&ckpt, None).err().expect("must fail").to_string();
-        assert!(err.contains("action_head.model.proj_out_2.weight") && err.contains("missing"), "{err}");
+        let err = Policy::from_checkpoint(&ckpt, None)
+            .err()
+            .expect("must fail")
+            .to_string();
+        assert!(
+            err.contains("action_head.model.proj_out_2.weight") && err.contains("missing"),
+            "{err}"
+        );
     }
 
     #[test]
     fn a_misshaped_tensor_names_expected_and_found_shapes() {
         let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 0).unwrap();
         let name = "memory_transformer.blocks.1.ffn.up_proj.weight";
-        ckpt.tensors.insert(name.into(), Tensor::zeros((3, 5), DType::F32, &Device::Cpu).unwrap());
-        let err = Policy::from_checkpoint(&ckpt, None).err().expect("must fail").to_string();
-        assert!(err.contains(name) && err.contains("[3, 5]") && err.contains("[512, 128]"), "{err}");
+        ckpt.tensors.insert(
+            name.into(),
+            Tensor::zeros((3, 5), DType::F32, &Device::Cpu).unwrap(),
+        );
+        let err = Policy::from_checkpoint(&ckpt, None)
+            .err()
+            .expect("must fail")
+            .to_string();
+        assert!(
+            err.contains(name) && err.contains("[3, 5]") && err.contains("[512, 128]"),
+            "{err}"
+        );
     }
 
     #[test]
     fn single_frame_checkpoints_need_no_memory_module() {
         let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 0).unwrap();
-        ckpt.tensors.retain(|name, _| !name.starts_with("memory_transformer."));
+        ckpt.tensors
+            .retain(|name, _| !name.starts_with("memory_transformer."));
         assert!(Policy::from_checkpoint(&ckpt, None).is_err());
-        let policy = Policy::from_checkpoint(&ckpt, Some(crate::model::MemoryMode::SingleFrame)).unwrap();
+        let policy =
+            Policy::from_checkpoint(&ckpt, Some(crate::model::MemoryMode::SingleFrame)).unwrap();
         assert_eq!(policy.history_length(), 1);
     }
 
@@ -435,7 +597,11 @@ mod tests {
         let err = Checkpoint::load(dir.path()).unwrap_err().to_string();
         assert!(err.contains("stats.json"), "{err}");
         std::fs::remove_file(dir.path().join(WEIGHTS_FILE)).unwrap();
-        ckpt.stats.to_json().map(|s| std::fs::write(dir.path().join(STATS_FILE), s)).unwrap().unwrap();
+        ckpt.stats
+            .to_json()
+            .map(|s| std::fs::write(dir.path().join(STATS_FILE), s))
+            .unwrap()
+            .unwrap();
         let err = Checkpoint::load(dir.path()).unwrap_err().to_string();
         assert!(err.contains("model.safetensors"), "{err}");
     }

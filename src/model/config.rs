@@ -264,8 +264,16 @@ impl PolicyConfig {
             },
             embodiment: EmbodimentConfig {
                 cameras: vec![
-                    CameraSpec { name: "table".into(), height: 64, width: 64 },
-                    CameraSpec { name: "wrist".into(), height: 64, width: 64 },
+                    CameraSpec {
+                        name: "table".into(),
+                        height: 64,
+                        width: 64,
+                    },
+                    CameraSpec {
+                        name: "wrist".into(),
+                        height: 64,
+                        width: 64,
+                    },
                 ],
                 state_dim: 4,
                 action_dim: 4,
@@ -289,29 +297,86 @@ impl PolicyConfig {
         let a = &self.action_head;
         let e = &self.embodiment;
         let check = |ok: bool, msg: String| if ok { Ok(()) } else { Err(msg) };
-        check(v.patch_size > 0 && v.image_size % v.patch_size == 0,
-            format!("vision.image_size {} must be a multiple of vision.patch_size {}", v.image_size, v.patch_size))?;
-        check(v.num_heads > 0 && v.hidden_size % v.num_heads == 0,
-            format!("vision.hidden_size {} must be divisible by vision.num_heads {}", v.hidden_size, v.num_heads))?;
-        check(l.num_kv_heads > 0 && l.num_heads % l.num_kv_heads == 0,
-            format!("language.num_heads {} must be a multiple of language.num_kv_heads {}", l.num_heads, l.num_kv_heads))?;
-        check(l.head_dim % 2 == 0, format!("language.head_dim {} must be even (RoPE)", l.head_dim))?;
-        check(h.moment_tokens > 0, "hamlet.moment_tokens must be at least 1".into())?;
-        check(h.history_length > 0, "hamlet.history_length must be at least 1".into())?;
+        check(
+            v.patch_size > 0 && v.image_size % v.patch_size == 0,
+            format!(
+                "vision.image_size {} must be a multiple of vision.patch_size {}",
+                v.image_size, v.patch_size
+            ),
+        )?;
+        check(
+            v.num_heads > 0 && v.hidden_size % v.num_heads == 0,
+            format!(
+                "vision.hidden_size {} must be divisible by vision.num_heads {}",
+                v.hidden_size, v.num_heads
+            ),
+        )?;
+        check(
+            l.num_kv_heads > 0 && l.num_heads % l.num_kv_heads == 0,
+            format!(
+                "language.num_heads {} must be a multiple of language.num_kv_heads {}",
+                l.num_heads, l.num_kv_heads
+            ),
+        )?;
+        check(
+            l.head_dim % 2 == 0,
+            format!("language.head_dim {} must be even (RoPE)", l.head_dim),
+        )?;
+        check(
+            h.moment_tokens > 0,
+            "hamlet.moment_tokens must be at least 1".into(),
+        )?;
+        check(
+            h.history_length > 0,
+            "hamlet.history_length must be at least 1".into(),
+        )?;
         check(h.memory.num_heads > 0 && l.hidden_size % h.memory.num_heads == 0 && (l.hidden_size / h.memory.num_heads) % 2 == 0,
             format!("language.hidden_size {} must split into hamlet.memory.num_heads {} heads of even width", l.hidden_size, h.memory.num_heads))?;
-        check(e.state_dim <= a.max_state_dim,
-            format!("embodiment.state_dim {} exceeds action_head.max_state_dim {}", e.state_dim, a.max_state_dim))?;
-        check(e.action_dim <= a.max_action_dim,
-            format!("embodiment.action_dim {} exceeds action_head.max_action_dim {}", e.action_dim, a.max_action_dim))?;
-        check(a.action_horizon <= a.max_seq_len,
-            format!("action_head.action_horizon {} exceeds action_head.max_seq_len {}", a.action_horizon, a.max_seq_len))?;
-        check(!e.cameras.is_empty(), "embodiment.cameras must name at least one camera".into())?;
-        check(e.state_names.len() == e.state_dim,
-            format!("embodiment.state_names has {} names for state_dim {}", e.state_names.len(), e.state_dim))?;
-        check(e.action_names.len() == e.action_dim,
-            format!("embodiment.action_names has {} names for action_dim {}", e.action_names.len(), e.action_dim))?;
-        check(a.num_inference_steps > 0, "action_head.num_inference_steps must be at least 1".into())?;
+        check(
+            e.state_dim <= a.max_state_dim,
+            format!(
+                "embodiment.state_dim {} exceeds action_head.max_state_dim {}",
+                e.state_dim, a.max_state_dim
+            ),
+        )?;
+        check(
+            e.action_dim <= a.max_action_dim,
+            format!(
+                "embodiment.action_dim {} exceeds action_head.max_action_dim {}",
+                e.action_dim, a.max_action_dim
+            ),
+        )?;
+        check(
+            a.action_horizon <= a.max_seq_len,
+            format!(
+                "action_head.action_horizon {} exceeds action_head.max_seq_len {}",
+                a.action_horizon, a.max_seq_len
+            ),
+        )?;
+        check(
+            !e.cameras.is_empty(),
+            "embodiment.cameras must name at least one camera".into(),
+        )?;
+        check(
+            e.state_names.len() == e.state_dim,
+            format!(
+                "embodiment.state_names has {} names for state_dim {}",
+                e.state_names.len(),
+                e.state_dim
+            ),
+        )?;
+        check(
+            e.action_names.len() == e.action_dim,
+            format!(
+                "embodiment.action_names has {} names for action_dim {}",
+                e.action_names.len(),
+                e.action_dim
+            ),
+        )?;
+        check(
+            a.num_inference_steps > 0,
+            "action_head.num_inference_steps must be at least 1".into(),
+        )?;
         Ok(())
     }
 }
@@ -333,7 +398,11 @@ mod tests {
 
     #[test]
     fn memory_mode_parses_contract_strings() {
-        for m in [MemoryMode::Hamlet, MemoryMode::SingleFrame, MemoryMode::MultiFrame] {
+        for m in [
+            MemoryMode::Hamlet,
+            MemoryMode::SingleFrame,
+            MemoryMode::MultiFrame,
+        ] {
             assert_eq!(m.as_str().parse::<MemoryMode>().unwrap(), m);
         }
         let err = "hamletx".parse::<MemoryMode>().unwrap_err();

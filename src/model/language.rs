@@ -12,8 +12,8 @@ use candle_nn::{Init, VarBuilder};
 
 use super::config::LanguageConfig;
 use super::nn::{
-    apply_rope, attention, causal_mask, merge_heads, repeat_kv, rope_tables, split_heads, Linear, RmsEps, RmsNorm, SwiGlu,
-    INIT_STD,
+    apply_rope, attention, causal_mask, merge_heads, repeat_kv, rope_tables, split_heads, Linear,
+    RmsEps, RmsNorm, SwiGlu, INIT_STD,
 };
 
 /// Grouped-query attention with Qwen3's per-head RMSNorm on queries and keys before RoPE.
@@ -47,13 +47,22 @@ impl Attention {
 
     fn forward(&self, x: &Tensor, cos: &Tensor, sin: &Tensor, mask: &Tensor) -> Result<Tensor> {
         // The norms act on the last dimension, so they can run on [B, H, S, hd] directly.
-        let q = self.q_norm.forward(&split_heads(&self.q_proj.forward(x)?, self.heads)?)?;
-        let k = self.k_norm.forward(&split_heads(&self.k_proj.forward(x)?, self.kv_heads)?)?;
+        let q = self
+            .q_norm
+            .forward(&split_heads(&self.q_proj.forward(x)?, self.heads)?)?;
+        let k = self
+            .k_norm
+            .forward(&split_heads(&self.k_proj.forward(x)?, self.kv_heads)?)?;
         let v = split_heads(&self.v_proj.forward(x)?, self.kv_heads)?;
         let q = apply_rope(&q, cos, sin)?;
         let k = apply_rope(&k, cos, sin)?;
         let n_rep = self.heads / self.kv_heads;
-        let out = attention(&q, &repeat_kv(&k, n_rep)?, &repeat_kv(&v, n_rep)?, Some(mask))?;
+        let out = attention(
+            &q,
+            &repeat_kv(&k, n_rep)?,
+            &repeat_kv(&v, n_rep)?,
+            Some(mask),
+        )?;
         self.o_proj.forward(&merge_heads(&out)?)
     }
 }
@@ -72,14 +81,22 @@ impl DecoderLayer {
         Ok(DecoderLayer {
             input_layernorm: RmsNorm::new(cfg.hidden_size, eps, vb.pp("input_layernorm"))?,
             self_attn: Attention::new(cfg, vb.pp("self_attn"))?,
-            post_attention_layernorm: RmsNorm::new(cfg.hidden_size, eps, vb.pp("post_attention_layernorm"))?,
+            post_attention_layernorm: RmsNorm::new(
+                cfg.hidden_size,
+                eps,
+                vb.pp("post_attention_layernorm"),
+            )?,
             mlp: SwiGlu::new(cfg.hidden_size, cfg.intermediate_size, vb.pp("mlp"))?,
         })
     }
 
     fn forward(&self, x: &Tensor, cos: &Tensor, sin: &Tensor, mask: &Tensor) -> Result<Tensor> {
-        let x = (x + self.self_attn.forward(&self.input_layernorm.forward(x)?, cos, sin, mask)?)?;
-        &x + self.mlp.forward(&self.post_attention_layernorm.forward(&x)?)?
+        let x = (x + self
+            .self_attn
+            .forward(&self.input_layernorm.forward(x)?, cos, sin, mask)?)?;
+        &x + self
+            .mlp
+            .forward(&self.post_attention_layernorm.forward(&x)?)?
     }
 }
 
@@ -109,12 +126,26 @@ impl LanguageModel {
         let embed_tokens = vb.pp("embed_tokens").get_with_hints(
             (cfg.vocab_size, cfg.hidden_size),
             "weight",
-            Init::Randn { mean: 0.0, stdev: INIT_STD },
+            Init::Randn {
+                mean: 0.0,
+                stdev: INIT_STD,
+            },
         )?;
         let lvb = vb.pp("layers");
-        let layers = (0..cfg.num_layers).map(|i| DecoderLayer::new(cfg, lvb.pp(i))).collect::<Result<Vec<_>>>()?;
-        let norm = RmsNorm::new(cfg.hidden_size, RmsEps::Add(cfg.rms_norm_eps), vb.pp("norm"))?;
-        Ok(LanguageModel { embed_tokens, layers, norm, cfg: cfg.clone() })
+        let layers = (0..cfg.num_layers)
+            .map(|i| DecoderLayer::new(cfg, lvb.pp(i)))
+            .collect::<Result<Vec<_>>>()?;
+        let norm = RmsNorm::new(
+            cfg.hidden_size,
+            RmsEps::Add(cfg.rms_norm_eps),
+            vb.pp("norm"),
+        )?;
+        Ok(LanguageModel {
+            embed_tokens,
+            layers,
+            norm,
+            cfg: cfg.clone(),
+        })
     }
 
     pub fn hidden_size(&self) -> usize {
@@ -137,14 +168,19 @@ impl LanguageModel {
         };
         if b * l > 0 {
             let wide = flat.to_dtype(DType::I64)?;
-            let (lo, hi) = (wide.min(0)?.to_scalar::<i64>()?, wide.max(0)?.to_scalar::<i64>()?);
+            let (lo, hi) = (
+                wide.min(0)?.to_scalar::<i64>()?,
+                wide.max(0)?.to_scalar::<i64>()?,
+            );
             let vocab = self.cfg.vocab_size as i64;
             if lo < 0 || hi >= vocab {
                 let bad = if lo < 0 { lo } else { hi };
                 bail!("token id {bad} is outside the vocabulary 0..{vocab} (language.vocab_size)");
             }
         }
-        self.embed_tokens.index_select(&flat, 0)?.reshape((b, l, self.cfg.hidden_size))
+        self.embed_tokens
+            .index_select(&flat, 0)?
+            .reshape((b, l, self.cfg.hidden_size))
     }
 
     /// Embeddings [B, S, d] → hidden states [B, S, d] of the last kept layer after the final
@@ -152,7 +188,10 @@ impl LanguageModel {
     pub fn forward_embeds(&self, x: &Tensor) -> Result<Tensor> {
         let (_, s, d) = x.dims3()?;
         if d != self.cfg.hidden_size {
-            bail!("language model input: expected width {} (language.hidden_size), found {d}", self.cfg.hidden_size);
+            bail!(
+                "language model input: expected width {} (language.hidden_size), found {d}",
+                self.cfg.hidden_size
+            );
         }
         let device = x.device();
         let positions: Vec<u32> = (0..s as u32).collect();
@@ -215,9 +254,18 @@ mod tests {
     #[test]
     fn out_of_vocabulary_ids_are_errors() -> Result<()> {
         let lm = tiny_lm()?;
-        let err = lm.embed(&Tensor::new(&[[3u32, 64]], &Device::Cpu)?).unwrap_err().to_string();
-        assert!(err.contains("64") && err.contains("language.vocab_size"), "{err}");
-        let err = lm.embed(&Tensor::new(&[[-1i64]], &Device::Cpu)?).unwrap_err().to_string();
+        let err = lm
+            .embed(&Tensor::new(&[[3u32, 64]], &Device::Cpu)?)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("64") && err.contains("language.vocab_size"),
+            "{err}"
+        );
+        let err = lm
+            .embed(&Tensor::new(&[[-1i64]], &Device::Cpu)?)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("-1"), "{err}");
         Ok(())
     }

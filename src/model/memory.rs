@@ -10,7 +10,10 @@ use candle_core::{Device, Module, Result, Tensor};
 use candle_nn::VarBuilder;
 
 use super::config::{MemoryConfig, MemoryMask};
-use super::nn::{apply_rope, attention, causal_mask, merge_heads, rope_tables, split_heads, Linear, RmsEps, RmsNorm, SwiGlu, MASKED};
+use super::nn::{
+    apply_rope, attention, causal_mask, merge_heads, rope_tables, split_heads, Linear, RmsEps,
+    RmsNorm, SwiGlu, MASKED,
+};
 
 /// Multi-head self-attention without biases; RoPE is applied to q and k with the caller's tables.
 #[derive(Debug, Clone)]
@@ -64,7 +67,9 @@ impl Block {
     }
 
     fn forward(&self, x: &Tensor, mask: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
-        let x = (x + self.attn.forward(&self.attn_norm.forward(x)?, mask, cos, sin)?)?;
+        let x = (x + self
+            .attn
+            .forward(&self.attn_norm.forward(x)?, mask, cos, sin)?)?;
         let f = self.ffn_norm.forward(&x)?;
         x + self.ffn.forward(&f)?
     }
@@ -111,10 +116,16 @@ impl MemoryModule {
     /// x [B, T·n_m, d] (oldest step first) → [B, T·n_m, d] after `final_norm`; T = len / n_m.
     pub fn forward(&self, x: &Tensor, moment_tokens: usize) -> Result<Tensor> {
         let (_, seq, dim) = x.dims3().map_err(|e| {
-            candle_core::Error::Msg(format!("memory_transformer input: expected [B, T·n_m, d], got {:?} ({e})", x.dims()))
+            candle_core::Error::Msg(format!(
+                "memory_transformer input: expected [B, T·n_m, d], got {:?} ({e})",
+                x.dims()
+            ))
         })?;
         if dim != self.dim {
-            candle_core::bail!("memory_transformer input: expected feature width {}, found {dim}", self.dim);
+            candle_core::bail!(
+                "memory_transformer input: expected feature width {}, found {dim}",
+                self.dim
+            );
         }
         if moment_tokens == 0 || seq == 0 || seq % moment_tokens != 0 {
             candle_core::bail!(
@@ -126,7 +137,8 @@ impl MemoryModule {
         let positions = Self::timestep_positions(steps, moment_tokens);
         let (cos, sin) = rope_tables(&positions, self.head_dim, self.rope_theta, device)?;
         let (cos, sin) = (cos.to_dtype(x.dtype())?, sin.to_dtype(x.dtype())?);
-        let mask = Self::attention_mask(steps, moment_tokens, self.mask, device)?.to_dtype(x.dtype())?;
+        let mask =
+            Self::attention_mask(steps, moment_tokens, self.mask, device)?.to_dtype(x.dtype())?;
         let mut h = x.clone();
         for block in &self.blocks {
             h = block.forward(&h, &mask, &cos, &sin)?;
@@ -143,7 +155,9 @@ impl MemoryModule {
     pub fn current_step(output: &Tensor, moment_tokens: usize) -> Result<Tensor> {
         let seq = output.dim(1)?;
         if moment_tokens == 0 || moment_tokens > seq {
-            candle_core::bail!("memory output: cannot take the last {moment_tokens} rows of a sequence of {seq}");
+            candle_core::bail!(
+                "memory output: cannot take the last {moment_tokens} rows of a sequence of {seq}"
+            );
         }
         output.narrow(1, seq - moment_tokens, moment_tokens)
     }
@@ -151,11 +165,18 @@ impl MemoryModule {
     /// RoPE position of each token: its timestep index, `[0,…,0, 1,…,1, …]` (n_m copies each),
     /// so that tokens of one step are position-equivalent and only the step offset matters.
     pub fn timestep_positions(steps: usize, moment_tokens: usize) -> Vec<u32> {
-        (0..steps as u32).flat_map(|t| std::iter::repeat(t).take(moment_tokens)).collect()
+        (0..steps as u32)
+            .flat_map(|t| std::iter::repeat(t).take(moment_tokens))
+            .collect()
     }
 
     /// Additive mask [S, S], S = steps·n_m: 0 where query i may attend to key j, `MASKED` elsewhere.
-    pub fn attention_mask(steps: usize, moment_tokens: usize, kind: MemoryMask, device: &Device) -> Result<Tensor> {
+    pub fn attention_mask(
+        steps: usize,
+        moment_tokens: usize,
+        kind: MemoryMask,
+        device: &Device,
+    ) -> Result<Tensor> {
         let s = steps * moment_tokens;
         match kind {
             MemoryMask::TokenCausal => causal_mask(s, device),
@@ -179,7 +200,11 @@ mod tests {
     use candle_nn::VarMap;
 
     fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f32> {
-        (a - b)?.abs()?.flatten_all()?.max(D::Minus1)?.to_scalar::<f32>()
+        (a - b)?
+            .abs()?
+            .flatten_all()?
+            .max(D::Minus1)?
+            .to_scalar::<f32>()
     }
 
     fn module(mask: MemoryMask) -> Result<(MemoryModule, VarMap)> {
@@ -194,8 +219,12 @@ mod tests {
     #[test]
     fn mask_structure_for_both_kinds() -> Result<()> {
         let dev = Device::Cpu;
-        let block = MemoryModule::attention_mask(3, 2, MemoryMask::BlockCausal, &dev)?.to_vec2::<f32>()?;
-        let allowed: Vec<Vec<u8>> = block.iter().map(|r| r.iter().map(|&v| (v == 0.0) as u8).collect()).collect();
+        let block =
+            MemoryModule::attention_mask(3, 2, MemoryMask::BlockCausal, &dev)?.to_vec2::<f32>()?;
+        let allowed: Vec<Vec<u8>> = block
+            .iter()
+            .map(|r| r.iter().map(|&v| (v == 0.0) as u8).collect())
+            .collect();
         assert_eq!(
             allowed,
             vec![
@@ -208,10 +237,15 @@ mod tests {
             ]
         );
         assert!(block.iter().flatten().all(|&v| v == 0.0 || v == MASKED));
-        let token = MemoryModule::attention_mask(3, 2, MemoryMask::TokenCausal, &dev)?.to_vec2::<f32>()?;
+        let token =
+            MemoryModule::attention_mask(3, 2, MemoryMask::TokenCausal, &dev)?.to_vec2::<f32>()?;
         for (i, row) in token.iter().enumerate() {
             for (j, &v) in row.iter().enumerate() {
-                assert_eq!(v, if j <= i { 0.0 } else { MASKED }, "token-causal mask at ({i}, {j})");
+                assert_eq!(
+                    v,
+                    if j <= i { 0.0 } else { MASKED },
+                    "token-causal mask at ({i}, {j})"
+                );
             }
         }
         Ok(())
@@ -219,14 +253,20 @@ mod tests {
 
     #[test]
     fn positions_are_timestep_indices() {
-        assert_eq!(MemoryModule::timestep_positions(3, 4), vec![0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2]);
+        assert_eq!(
+            MemoryModule::timestep_positions(3, 4),
+            vec![0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2]
+        );
         assert_eq!(MemoryModule::timestep_positions(2, 1), vec![0, 1]);
     }
 
     #[test]
     fn weight_names_and_shapes() -> Result<()> {
         let (_, varmap) = module(MemoryMask::BlockCausal)?;
-        let data = varmap.data().lock().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        let data = varmap
+            .data()
+            .lock()
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         let ffn = PolicyConfig::tiny().hamlet.memory.ffn_dim;
         let p = "memory_transformer.";
         for (name, shape) in [
@@ -252,14 +292,19 @@ mod tests {
         let dev = Device::Cpu;
         let x = Tensor::randn(0f32, 1.0, (2, steps * n_m, d), &dev)?;
         // Perturb only the first token of the last step (step 2).
-        let bump = Tensor::zeros((2, steps * n_m, d), DType::F32, &dev)?
-            .slice_assign(&[0..2, 4..5, 0..d], &Tensor::ones((2, 1, d), DType::F32, &dev)?)?;
+        let bump = Tensor::zeros((2, steps * n_m, d), DType::F32, &dev)?.slice_assign(
+            &[0..2, 4..5, 0..d],
+            &Tensor::ones((2, 1, d), DType::F32, &dev)?,
+        )?;
         let y0 = m.forward(&x, n_m)?;
         let y1 = m.forward(&(&x + bump)?, n_m)?;
         let earlier = max_abs_diff(&y0.narrow(1, 0, 4)?, &y1.narrow(1, 0, 4)?)?;
         assert!(earlier < 1e-6, "earlier steps changed by {earlier}");
         let sibling = max_abs_diff(&y0.narrow(1, 5, 1)?, &y1.narrow(1, 5, 1)?)?;
-        assert!(sibling > 1e-4, "the same step's other token did not change ({sibling})");
+        assert!(
+            sibling > 1e-4,
+            "the same step's other token did not change ({sibling})"
+        );
         assert_eq!(MemoryModule::current_step(&y0, n_m)?.dims(), &[2, n_m, d]);
         Ok(())
     }
@@ -269,15 +314,21 @@ mod tests {
         let (block, varmap) = module(MemoryMask::BlockCausal)?;
         let mut cfg = PolicyConfig::tiny().hamlet.memory;
         cfg.mask = MemoryMask::TokenCausal;
-        let token = MemoryModule::new(&cfg, 32, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu).pp("memory_transformer"))?;
+        let token = MemoryModule::new(
+            &cfg,
+            32,
+            VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu).pp("memory_transformer"),
+        )?;
         assert_eq!(token.mask(), MemoryMask::TokenCausal);
         let dev = Device::Cpu;
         let x = Tensor::randn(0f32, 1.0, (1, 6, 32), &dev)?;
         let diff = max_abs_diff(&block.forward(&x, 2)?, &token.forward(&x, 2)?)?;
         assert!(diff > 1e-4, "token-causal equals block-causal ({diff})");
         // Under token-causal, bumping token 5 leaves its step sibling (token 4) alone.
-        let bump = Tensor::zeros((1, 6, 32), DType::F32, &dev)?
-            .slice_assign(&[0..1, 5..6, 0..32], &Tensor::ones((1, 1, 32), DType::F32, &dev)?)?;
+        let bump = Tensor::zeros((1, 6, 32), DType::F32, &dev)?.slice_assign(
+            &[0..1, 5..6, 0..32],
+            &Tensor::ones((1, 1, 32), DType::F32, &dev)?,
+        )?;
         let y0 = token.forward(&x, 2)?;
         let y1 = token.forward(&(&x + bump)?, 2)?;
         assert!(max_abs_diff(&y0.narrow(1, 0, 5)?, &y1.narrow(1, 0, 5)?)? < 1e-6);
@@ -291,7 +342,11 @@ mod tests {
         let err = m.forward(&x, 2).unwrap_err().to_string();
         assert!(err.contains("moment_tokens 2"), "{err}");
         let x = Tensor::zeros((1, 4, 16), DType::F32, &Device::Cpu)?;
-        assert!(m.forward(&x, 2).unwrap_err().to_string().contains("feature width 32"));
+        assert!(m
+            .forward(&x, 2)
+            .unwrap_err()
+            .to_string()
+            .contains("feature width 32"));
         Ok(())
     }
 }

@@ -20,15 +20,30 @@ pub struct Linear {
 
 impl Linear {
     pub fn new(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
-        let weight = vb.get_with_hints((out_dim, in_dim), "weight", Init::Randn { mean: 0.0, stdev: INIT_STD })?;
-        let bias = if bias { Some(vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?) } else { None };
+        let weight = vb.get_with_hints(
+            (out_dim, in_dim),
+            "weight",
+            Init::Randn {
+                mean: 0.0,
+                stdev: INIT_STD,
+            },
+        )?;
+        let bias = if bias {
+            Some(vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?)
+        } else {
+            None
+        };
         Ok(Linear { weight, bias })
     }
 
     /// A Linear whose weight and bias start at zero (AdaLN-style gates).
     pub fn zeros(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
         let weight = vb.get_with_hints((out_dim, in_dim), "weight", Init::Const(0.0))?;
-        let bias = if bias { Some(vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?) } else { None };
+        let bias = if bias {
+            Some(vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?)
+        } else {
+            None
+        };
         Ok(Linear { weight, bias })
     }
 
@@ -45,7 +60,11 @@ impl Module for Linear {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let w = self.weight.t()?;
         let y = match x.dims() {
-            [b1, b2, m, k] => x.reshape((b1 * b2 * m, *k))?.matmul(&w)?.reshape((*b1, *b2, *m, ()))?,
+            [b1, b2, m, k] => {
+                x.reshape((b1 * b2 * m, *k))?
+                    .matmul(&w)?
+                    .reshape((*b1, *b2, *m, ()))?
+            }
             [b, m, k] => x.reshape((b * m, *k))?.matmul(&w)?.reshape((*b, *m, ()))?,
             _ => x.matmul(&w)?,
         };
@@ -127,11 +146,19 @@ pub struct LayerNorm {
 impl LayerNorm {
     pub fn new(dim: usize, eps: f64, affine: bool, vb: VarBuilder) -> Result<Self> {
         if !affine {
-            return Ok(LayerNorm { weight: None, bias: None, eps });
+            return Ok(LayerNorm {
+                weight: None,
+                bias: None,
+                eps,
+            });
         }
         let weight = vb.get_with_hints(dim, "weight", Init::Const(1.0))?;
         let bias = vb.get_with_hints(dim, "bias", Init::Const(0.0))?;
-        Ok(LayerNorm { weight: Some(weight), bias: Some(bias), eps })
+        Ok(LayerNorm {
+            weight: Some(weight),
+            bias: Some(bias),
+            eps,
+        })
     }
 }
 
@@ -155,10 +182,16 @@ impl Module for LayerNorm {
 ///
 /// Positions are explicit so the memory module can give all n_m tokens of a timestep the same
 /// position (`[0,0,0,0,1,1,1,1,…]`) while the language model uses `0..S`.
-pub fn rope_tables(positions: &[u32], head_dim: usize, theta: f64, device: &Device) -> Result<(Tensor, Tensor)> {
+pub fn rope_tables(
+    positions: &[u32],
+    head_dim: usize,
+    theta: f64,
+    device: &Device,
+) -> Result<(Tensor, Tensor)> {
     let half = head_dim / 2;
-    let inv_freq: Vec<f32> =
-        (0..half).map(|i| 1.0 / theta.powf(2.0 * i as f64 / head_dim as f64) as f32).collect();
+    let inv_freq: Vec<f32> = (0..half)
+        .map(|i| 1.0 / theta.powf(2.0 * i as f64 / head_dim as f64) as f32)
+        .collect();
     let mut angles = Vec::with_capacity(positions.len() * head_dim);
     for &p in positions {
         // Both halves of a head share the frequencies: rotate-half pairs dimension i with i + hd/2.
@@ -177,7 +210,8 @@ pub fn apply_rope(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
     let x1 = x.narrow(D::Minus1, 0, half)?;
     let x2 = x.narrow(D::Minus1, half, half)?;
     let rotated = Tensor::cat(&[&x2.neg()?, &x1], D::Minus1)?;
-    x.broadcast_mul(cos)?.broadcast_add(&rotated.broadcast_mul(sin)?)
+    x.broadcast_mul(cos)?
+        .broadcast_add(&rotated.broadcast_mul(sin)?)
 }
 
 /// Additive attention mask value for "may not attend": large and finite so a fully masked row
@@ -222,12 +256,16 @@ pub fn repeat_kv(x: &Tensor, n_rep: usize) -> Result<Tensor> {
         return Ok(x.clone());
     }
     let (b, h, s, hd) = x.dims4()?;
-    x.unsqueeze(2)?.expand((b, h, n_rep, s, hd))?.reshape((b, h * n_rep, s, hd))
+    x.unsqueeze(2)?
+        .expand((b, h, n_rep, s, hd))?
+        .reshape((b, h * n_rep, s, hd))
 }
 
 /// Additive causal mask [S, S]: position i sees positions ≤ i.
 pub fn causal_mask(s: usize, device: &Device) -> Result<Tensor> {
-    let v: Vec<f32> = (0..s).flat_map(|i| (0..s).map(move |j| if j <= i { 0.0 } else { MASKED })).collect();
+    let v: Vec<f32> = (0..s)
+        .flat_map(|i| (0..s).map(move |j| if j <= i { 0.0 } else { MASKED }))
+        .collect();
     Tensor::from_vec(v, (s, s), device)
 }
 
@@ -252,7 +290,10 @@ mod tests {
     #[test]
     fn rms_norm_clamp_differs_from_add_only_near_zero() -> Result<()> {
         let dev = Device::Cpu;
-        let clamp = RmsNorm { weight: Tensor::ones(2, DType::F32, &dev)?, eps: RmsEps::Clamp(1e-5) };
+        let clamp = RmsNorm {
+            weight: Tensor::ones(2, DType::F32, &dev)?,
+            eps: RmsEps::Clamp(1e-5),
+        };
         let x = Tensor::new(&[[3.0f32, 4.0]], &dev)?;
         let y = clamp.forward(&x)?.to_vec2::<f32>()?;
         let rms = (12.5f32).sqrt();
@@ -268,7 +309,10 @@ mod tests {
         let dev = Device::Cpu;
         let x = Tensor::arange(0f32, 8.0, &dev)?.reshape((1, 1, 2, 4))?;
         let (cos, sin) = rope_tables(&[0, 1], 4, 10_000.0, &dev)?;
-        let y = apply_rope(&x, &cos, &sin)?.squeeze(0)?.to_vec3::<f32>()?.remove(0);
+        let y = apply_rope(&x, &cos, &sin)?
+            .squeeze(0)?
+            .to_vec3::<f32>()?
+            .remove(0);
         assert_eq!(y[0], vec![0.0, 1.0, 2.0, 3.0]);
         // position 1: pair (x0, x2) rotated by angle 1, pair (x1, x3) by 1e-2.
         let (c, s) = (1f32.cos(), 1f32.sin());
@@ -283,7 +327,9 @@ mod tests {
         let q = Tensor::ones((1, 1, 2, 2), DType::F32, &dev)?;
         let k = Tensor::new(&[[[[1f32, 0.0], [0.0, 1.0]]]], &dev)?;
         let v = Tensor::new(&[[[[1f32, 1.0], [5.0, 5.0]]]], &dev)?;
-        let out = attention(&q, &k, &v, Some(&causal_mask(2, &dev)?))?.squeeze(0)?.to_vec3::<f32>()?;
+        let out = attention(&q, &k, &v, Some(&causal_mask(2, &dev)?))?
+            .squeeze(0)?
+            .to_vec3::<f32>()?;
         assert_eq!(out[0][0], vec![1.0, 1.0]);
         assert!((out[0][1][0] - 3.0).abs() < 1e-6);
         Ok(())

@@ -33,9 +33,15 @@ pub enum ParityError {
     #[error("reference file holds no component inputs: expected `memory.input`, `action_head.input.vl` or `backbone.input.images` (see the README for the names)")]
     Empty,
     #[error("reference component `{component}` is incomplete: missing tensor `{tensor}`")]
-    Missing { component: &'static str, tensor: String },
+    Missing {
+        component: &'static str,
+        tensor: String,
+    },
     #[error("component `{component}`: {message}")]
-    Run { component: &'static str, message: String },
+    Run {
+        component: &'static str,
+        message: String,
+    },
 }
 
 /// One component's comparison.
@@ -51,8 +57,10 @@ pub struct ComponentReport {
 
 /// Reads a reference file (any float dtype is converted to f32; token ids stay integers).
 pub fn read_reference(path: &Path) -> Result<HashMap<String, Tensor>, ParityError> {
-    candle_core::safetensors::load(path, &candle_core::Device::Cpu)
-        .map_err(|e| ParityError::Read { path: path.display().to_string(), message: e.to_string() })
+    candle_core::safetensors::load(path, &candle_core::Device::Cpu).map_err(|e| ParityError::Read {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
 }
 
 /// Runs every component whose inputs are present in `reference`.
@@ -67,16 +75,30 @@ pub fn check_parity(
     let mut reports = Vec::new();
 
     let get = |component: &'static str, name: &str| -> Result<Tensor, ParityError> {
-        reference.get(name).cloned().ok_or_else(|| ParityError::Missing { component, tensor: name.to_string() })
+        reference
+            .get(name)
+            .cloned()
+            .ok_or_else(|| ParityError::Missing {
+                component,
+                tensor: name.to_string(),
+            })
     };
-    let run = |component: &'static str| move |e: candle_core::Error| ParityError::Run { component, message: e.to_string() };
+    let run = |component: &'static str| {
+        move |e: candle_core::Error| ParityError::Run {
+            component,
+            message: e.to_string(),
+        }
+    };
 
     if reference.contains_key("memory.input") {
         let c = "memory";
         let input = f32(get(c, "memory.input")?).map_err(run(c))?;
         let expected = get(c, "memory.output")?;
-        let module = MemoryModule::new(&cfg.hamlet.memory, d, vb.pp("memory_transformer")).map_err(run(c))?;
-        let out = module.forward(&input, cfg.hamlet.moment_tokens).map_err(run(c))?;
+        let module = MemoryModule::new(&cfg.hamlet.memory, d, vb.pp("memory_transformer"))
+            .map_err(run(c))?;
+        let out = module
+            .forward(&input, cfg.hamlet.moment_tokens)
+            .map_err(run(c))?;
         reports.push(compare(c, &out, &expected, tolerance).map_err(run(c))?);
     }
     if reference.contains_key("action_head.input.vl") {
@@ -92,7 +114,9 @@ pub fn check_parity(
     if reference.contains_key("backbone.input.images") {
         let c = "backbone";
         let images = f32(get(c, "backbone.input.images")?).map_err(run(c))?;
-        let tokens = get(c, "backbone.input.tokens")?.to_dtype(DType::U32).map_err(run(c))?;
+        let tokens = get(c, "backbone.input.tokens")?
+            .to_dtype(DType::U32)
+            .map_err(run(c))?;
         let expected = get(c, "backbone.output")?;
         let backbone = Backbone::new(cfg, vb.clone()).map_err(run(c))?;
         let out = backbone.forward(&images, &tokens, true).map_err(run(c))?;
@@ -108,10 +132,19 @@ fn f32(t: Tensor) -> candle_core::Result<Tensor> {
     t.to_dtype(DType::F32)
 }
 
-fn compare(component: &'static str, ours: &Tensor, reference: &Tensor, tolerance: f64) -> candle_core::Result<ComponentReport> {
+fn compare(
+    component: &'static str,
+    ours: &Tensor,
+    reference: &Tensor,
+    tolerance: f64,
+) -> candle_core::Result<ComponentReport> {
     let reference = reference.to_dtype(DType::F32)?;
     if ours.dims() != reference.dims() {
-        candle_core::bail!("output shape {:?} differs from the reference's {:?}", ours.dims(), reference.dims());
+        candle_core::bail!(
+            "output shape {:?} differs from the reference's {:?}",
+            ours.dims(),
+            reference.dims()
+        );
     }
     let ours: Vec<f32> = ours.flatten_all()?.to_vec1()?;
     let theirs: Vec<f32> = reference.flatten_all()?.to_vec1()?;
@@ -120,7 +153,11 @@ fn compare(component: &'static str, ours: &Tensor, reference: &Tensor, tolerance
     for (a, b) in ours.iter().zip(&theirs) {
         let diff = (*a as f64 - *b as f64).abs();
         // A NaN anywhere must fail the check, so it propagates as an infinite error.
-        max_abs = if diff.is_nan() { f64::INFINITY } else { max_abs.max(diff) };
+        max_abs = if diff.is_nan() {
+            f64::INFINITY
+        } else {
+            max_abs.max(diff)
+        };
         scale = scale.max((*b as f64).abs());
     }
     let max_rel = max_abs / scale.max(f64::MIN_POSITIVE);

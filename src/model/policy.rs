@@ -74,7 +74,11 @@ pub enum PolicyError {
 /// the step's little-endian bytes. Stable across Rust versions and platforms, unlike std's hasher.
 pub fn noise_seed(episode_id: &str, step: u64) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in episode_id.as_bytes().iter().chain(step.to_le_bytes().iter()) {
+    for b in episode_id
+        .as_bytes()
+        .iter()
+        .chain(step.to_le_bytes().iter())
+    {
         h ^= *b as u64;
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
@@ -96,7 +100,10 @@ pub struct Policy {
 impl Policy {
     /// Builds the policy from a checkpoint; `memory_mode` overrides the checkpoint's mode (for
     /// example, serve a `hamlet` checkpoint as `single_frame` for comparison).
-    pub fn from_checkpoint(ckpt: &Checkpoint, memory_mode: Option<MemoryMode>) -> Result<Self, CheckpointError> {
+    pub fn from_checkpoint(
+        ckpt: &Checkpoint,
+        memory_mode: Option<MemoryMode>,
+    ) -> Result<Self, CheckpointError> {
         let mut config = ckpt.config.clone();
         if let Some(mode) = memory_mode {
             config.memory_mode = mode;
@@ -105,7 +112,11 @@ impl Policy {
         let d = config.feature_dim();
         let backbone = Backbone::new(&config, vb.clone())?;
         let memory = match config.memory_mode {
-            MemoryMode::Hamlet => Some(MemoryModule::new(&config.hamlet.memory, d, vb.pp("memory_transformer"))?),
+            MemoryMode::Hamlet => Some(MemoryModule::new(
+                &config.hamlet.memory,
+                d,
+                vb.pp("memory_transformer"),
+            )?),
             _ => None,
         };
         let action_head = ActionHead::new(&config.action_head, d, vb.pp("action_head"))?;
@@ -192,12 +203,22 @@ impl Policy {
     ///
     /// Episodes whose instructions tokenize to the same length run as one batched forward pass;
     /// others run in groups of equal length (the sequence layout has no padding).
-    pub fn step(&self, inputs: &[StepInput], memories: &mut [EpisodeMemory]) -> Result<Vec<StepOutput>, PolicyError> {
+    pub fn step(
+        &self,
+        inputs: &[StepInput],
+        memories: &mut [EpisodeMemory],
+    ) -> Result<Vec<StepOutput>, PolicyError> {
         if inputs.len() != memories.len() {
-            return Err(PolicyError::BatchMismatch { inputs: inputs.len(), memories: memories.len() });
+            return Err(PolicyError::BatchMismatch {
+                inputs: inputs.len(),
+                memories: memories.len(),
+            });
         }
-        let prepared: Vec<Prepared> =
-            inputs.iter().enumerate().map(|(i, input)| self.prepare(i, input)).collect::<Result<_, _>>()?;
+        let prepared: Vec<Prepared> = inputs
+            .iter()
+            .enumerate()
+            .map(|(i, input)| self.prepare(i, input))
+            .collect::<Result<_, _>>()?;
 
         let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
         for (i, input) in inputs.iter().enumerate() {
@@ -228,11 +249,19 @@ impl Policy {
         let cameras = &cfg.embodiment.cameras;
         let bad = |message: String| PolicyError::Input { index, message };
         if input.images.len() != cameras.len() {
-            return Err(bad(format!("expected {} images (cameras {:?}), got {}", cameras.len(),
-                cameras.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(), input.images.len())));
+            return Err(bad(format!(
+                "expected {} images (cameras {:?}), got {}",
+                cameras.len(),
+                cameras.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(),
+                input.images.len()
+            )));
         }
         if input.state.len() != cfg.embodiment.state_dim {
-            return Err(bad(format!("state has {} values; expected state_dim {}", input.state.len(), cfg.embodiment.state_dim)));
+            return Err(bad(format!(
+                "state has {} values; expected state_dim {}",
+                input.state.len(),
+                cfg.embodiment.state_dim
+            )));
         }
         if input.tokens.is_empty() {
             return Err(bad("instruction has no tokens".into()));
@@ -245,17 +274,34 @@ impl Policy {
             pixels.extend_from_slice(&values);
         }
         let images = Tensor::from_vec(pixels, (cameras.len(), size, size, 3), &Device::Cpu)?;
-        let state = Tensor::from_vec(self.stats.normalize_state(&input.state), cfg.embodiment.state_dim, &Device::Cpu)?;
+        let state = Tensor::from_vec(
+            self.stats.normalize_state(&input.state),
+            cfg.embodiment.state_dim,
+            &Device::Cpu,
+        )?;
         let tokens = Tensor::new(input.tokens.as_slice(), &Device::Cpu)?;
         // Noise only in the real action dims: the head zero-pads the rest, exactly as training
         // does, so the padded dims never carry noise the model has not seen.
-        let noise = seeded_noise(input.noise_seed, cfg.action_head.action_horizon, cfg.embodiment.action_dim)?;
-        Ok(Prepared { images, state, tokens, noise })
+        let noise = seeded_noise(
+            input.noise_seed,
+            cfg.action_head.action_horizon,
+            cfg.embodiment.action_dim,
+        )?;
+        Ok(Prepared {
+            images,
+            state,
+            tokens,
+            noise,
+        })
     }
 
     /// One batched forward over episodes with equal token counts. Returns the outputs and, per
     /// episode, the entry to push into its history once the whole step has succeeded.
-    fn step_group(&self, group: &[&Prepared], memories: &[&EpisodeMemory]) -> Result<(Vec<StepOutput>, Vec<Option<Tensor>>), PolicyError> {
+    fn step_group(
+        &self,
+        group: &[&Prepared],
+        memories: &[&EpisodeMemory],
+    ) -> Result<(Vec<StepOutput>, Vec<Option<Tensor>>), PolicyError> {
         let cfg = &self.config;
         let n_m = cfg.hamlet.moment_tokens;
         let stack = |f: fn(&Prepared) -> &Tensor| -> candle_core::Result<Tensor> {
@@ -265,12 +311,16 @@ impl Policy {
         let started = Instant::now();
         let (conditioning, entries, backbone_time, memory_time) = match cfg.memory_mode {
             MemoryMode::SingleFrame => {
-                let feats = self.backbone.forward(&stack(|p| &p.images)?, &tokens, true)?;
+                let feats = self
+                    .backbone
+                    .forward(&stack(|p| &p.images)?, &tokens, true)?;
                 // The one-entry window is never read; keeping m'_t there makes `filled()` (the
                 // response's `history_filled`) mean the same in every mode.
                 let len = feats.dim(1)?;
                 let moments = feats.narrow(1, len - n_m, n_m)?;
-                let entries = (0..group.len()).map(|b| moments.get(b)?.copy().map(Some)).collect::<candle_core::Result<_>>()?;
+                let entries = (0..group.len())
+                    .map(|b| moments.get(b)?.copy().map(Some))
+                    .collect::<candle_core::Result<_>>()?;
                 (feats, entries, started.elapsed(), Duration::ZERO)
             }
             MemoryMode::MultiFrame => {
@@ -280,7 +330,9 @@ impl Policy {
                     .zip(memories)
                     .map(|(p, m)| Tensor::cat(&m.window_with(&p.images), 0))
                     .collect::<candle_core::Result<_>>()?;
-                let feats = self.backbone.forward(&Tensor::stack(&windows, 0)?, &tokens, false)?;
+                let feats = self
+                    .backbone
+                    .forward(&Tensor::stack(&windows, 0)?, &tokens, false)?;
                 let entries = group.iter().map(|p| Some(p.images.clone())).collect();
                 (feats, entries, started.elapsed(), Duration::ZERO)
             }
@@ -288,7 +340,9 @@ impl Policy {
                 let memory = self.memory.as_ref().ok_or_else(|| {
                     candle_core::Error::Msg("hamlet mode without a memory module".into())
                 })?;
-                let feats = self.backbone.forward(&stack(|p| &p.images)?, &tokens, true)?;
+                let feats = self
+                    .backbone
+                    .forward(&stack(|p| &p.images)?, &tokens, true)?;
                 let backbone_time = started.elapsed();
                 let mem_started = Instant::now();
                 let len = feats.dim(1)?;
@@ -311,11 +365,17 @@ impl Policy {
             }
         };
         let head_started = Instant::now();
-        let actions = self.action_head.sample(&conditioning, &stack(|p| &p.state)?, &stack(|p| &p.noise)?)?;
+        // The noise is `action_dim` wide, so the head returns exactly the real action dims.
+        let actions =
+            self.action_head
+                .sample(&conditioning, &stack(|p| &p.state)?, &stack(|p| &p.noise)?)?;
         let action_dim = cfg.embodiment.action_dim;
-        let actions = actions.narrow(2, 0, action_dim)?;
         let head_time = head_started.elapsed();
-        let timing = StageTimes { backbone: backbone_time, memory: memory_time, action_head: head_time };
+        let timing = StageTimes {
+            backbone: backbone_time,
+            memory: memory_time,
+            action_head: head_time,
+        };
         let mut outputs = Vec::with_capacity(group.len());
         for b in 0..group.len() {
             let rows: Vec<Vec<f32>> = actions.get(b)?.to_vec2()?;
@@ -323,7 +383,10 @@ impl Policy {
             for row in rows {
                 flat.extend(self.stats.denormalize_action(&row));
             }
-            outputs.push(StepOutput { actions: flat, timing });
+            outputs.push(StepOutput {
+                actions: flat,
+                timing,
+            });
         }
         Ok((outputs, entries))
     }
@@ -341,7 +404,9 @@ struct Prepared {
 /// noise, whatever else is in the batch.
 fn seeded_noise(seed: u64, horizon: usize, width: usize) -> candle_core::Result<Tensor> {
     let mut rng = StdRng::seed_from_u64(seed);
-    let values: Vec<f32> = (0..horizon * width).map(|_| StandardNormal.sample(&mut rng)).collect();
+    let values: Vec<f32> = (0..horizon * width)
+        .map(|_| StandardNormal.sample(&mut rng))
+        .collect();
     Tensor::from_vec(values, (horizon, width), &Device::Cpu)
 }
 
@@ -351,7 +416,11 @@ mod tests {
     use crate::model::checkpoint::Checkpoint;
 
     fn policy(mode: MemoryMode) -> Policy {
-        Policy::from_checkpoint(&Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap(), Some(mode)).unwrap()
+        Policy::from_checkpoint(
+            &Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap(),
+            Some(mode),
+        )
+        .unwrap()
     }
 
     /// A deterministic observation: two 64×64 cameras with a pattern that depends on `tag`.
@@ -360,7 +429,9 @@ mod tests {
             .map(|cam| Rgb8Image {
                 height: 64,
                 width: 64,
-                data: (0..64 * 64 * 3u32).map(|i| ((i * 7 + tag * 31 + cam * 101) % 251) as u8).collect(),
+                data: (0..64 * 64 * 3u32)
+                    .map(|i| ((i * 7 + tag * 31 + cam * 101) % 251) as u8)
+                    .collect(),
             })
             .collect();
         StepInput {
@@ -376,22 +447,32 @@ mod tests {
 
     fn max_diff(a: &[f32], b: &[f32]) -> f32 {
         assert_eq!(a.len(), b.len());
-        a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max)
     }
 
     #[test]
     fn a_batch_equals_the_same_episodes_one_by_one() {
-        for mode in [MemoryMode::Hamlet, MemoryMode::MultiFrame, MemoryMode::SingleFrame] {
+        for mode in [
+            MemoryMode::Hamlet,
+            MemoryMode::MultiFrame,
+            MemoryMode::SingleFrame,
+        ] {
             let p = policy(mode);
             let instructions = [TWICE, SWAP, TWICE];
             let mut batch_mem: Vec<EpisodeMemory> = (0..3).map(|_| p.new_memory()).collect();
             let mut solo_mem: Vec<EpisodeMemory> = (0..3).map(|_| p.new_memory()).collect();
             for step in 0..3u32 {
-                let inputs: Vec<StepInput> =
-                    (0..3).map(|e| input(&p, e * 10 + step, instructions[e as usize])).collect();
+                let inputs: Vec<StepInput> = (0..3)
+                    .map(|e| input(&p, e * 10 + step, instructions[e as usize]))
+                    .collect();
                 let batched = p.step(&inputs, &mut batch_mem).unwrap();
                 for (e, inp) in inputs.iter().enumerate() {
-                    let solo = p.step(std::slice::from_ref(inp), &mut solo_mem[e..e + 1]).unwrap();
+                    let solo = p
+                        .step(std::slice::from_ref(inp), &mut solo_mem[e..e + 1])
+                        .unwrap();
                     let d = max_diff(&batched[e].actions, &solo[0].actions);
                     assert!(d <= 1e-5, "{mode}: episode {e} step {step} differs by {d}");
                 }
@@ -406,7 +487,9 @@ mod tests {
     fn sensitive_policy(mode: MemoryMode) -> Policy {
         let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap();
         for (name, t) in ckpt.tensors.iter_mut() {
-            if name.starts_with("action_head.action_decoder.") || name.starts_with("action_head.model.proj_out_2") {
+            if name.starts_with("action_head.action_decoder.")
+                || name.starts_with("action_head.model.proj_out_2")
+            {
                 *t = (t.clone() * 10.0).unwrap();
             }
         }
@@ -418,11 +501,19 @@ mod tests {
         let mut fresh = p.new_memory();
         let mut seasoned = p.new_memory();
         for tag in [5, 6, 7] {
-            p.step(&[input(p, tag, TWICE)], std::slice::from_mut(&mut seasoned)).unwrap();
+            p.step(&[input(p, tag, TWICE)], std::slice::from_mut(&mut seasoned))
+                .unwrap();
         }
         let now = input(p, 1, TWICE);
-        let a = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut fresh)).unwrap();
-        let b = p.step(std::slice::from_ref(&now), std::slice::from_mut(&mut seasoned)).unwrap();
+        let a = p
+            .step(std::slice::from_ref(&now), std::slice::from_mut(&mut fresh))
+            .unwrap();
+        let b = p
+            .step(
+                std::slice::from_ref(&now),
+                std::slice::from_mut(&mut seasoned),
+            )
+            .unwrap();
         (a[0].actions.clone(), b[0].actions.clone())
     }
 
@@ -431,7 +522,10 @@ mod tests {
         let (a, b) = actions_fresh_and_with_history(&sensitive_policy(MemoryMode::Hamlet));
         let d = max_diff(&a, &b);
         let scale = a.iter().fold(0f32, |m, v| m.max(v.abs()));
-        assert!(d > 1e-3 * scale, "history had no effect in hamlet mode: diff {d}, scale {scale}");
+        assert!(
+            d > 1e-3 * scale,
+            "history had no effect in hamlet mode: diff {d}, scale {scale}"
+        );
     }
 
     #[test]
@@ -450,8 +544,22 @@ mod tests {
         b.images[1].data[100] = b.images[1].data[100].wrapping_add(60);
         p.step(&[a], std::slice::from_mut(&mut m1)).unwrap();
         p.step(&[b], std::slice::from_mut(&mut m2)).unwrap();
-        let e1: Vec<f32> = m1.stacked().unwrap().unwrap().flatten_all().unwrap().to_vec1().unwrap();
-        let e2: Vec<f32> = m2.stacked().unwrap().unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let e1: Vec<f32> = m1
+            .stacked()
+            .unwrap()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let e2: Vec<f32> = m2
+            .stacked()
+            .unwrap()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
         assert!(max_diff(&e1, &e2) > 1e-6, "m' did not see the image change");
         assert_eq!(m1.stacked().unwrap().unwrap().dims(), &[4 * 4, 128]);
     }
@@ -462,7 +570,10 @@ mod tests {
         let run = |seed: u64| {
             let mut inp = input(&p, 2, SWAP);
             inp.noise_seed = seed;
-            p.step(&[inp], std::slice::from_mut(&mut p.new_memory())).unwrap().remove(0).actions
+            p.step(&[inp], std::slice::from_mut(&mut p.new_memory()))
+                .unwrap()
+                .remove(0)
+                .actions
         };
         assert_eq!(run(11), run(11));
         assert!(max_diff(&run(11), &run(12)) > 1e-6);
@@ -480,15 +591,27 @@ mod tests {
         assert!(err.contains("state") && err.contains("episode 1"), "{err}");
         assert!(mems.iter().all(|m| m.is_empty()));
         let err = p.step(&[input(&p, 1, TWICE)], &mut mems).unwrap_err();
-        assert!(matches!(err, PolicyError::BatchMismatch { inputs: 1, memories: 2 }));
+        assert!(matches!(
+            err,
+            PolicyError::BatchMismatch {
+                inputs: 1,
+                memories: 2
+            }
+        ));
     }
 
     #[test]
     fn images_of_another_size_are_resized() {
         let p = policy(MemoryMode::SingleFrame);
         let mut inp = input(&p, 1, SWAP);
-        inp.images[0] = Rgb8Image { height: 48, width: 80, data: vec![128; 48 * 80 * 3] };
-        let out = p.step(&[inp], std::slice::from_mut(&mut p.new_memory())).unwrap();
+        inp.images[0] = Rgb8Image {
+            height: 48,
+            width: 80,
+            data: vec![128; 48 * 80 * 3],
+        };
+        let out = p
+            .step(&[inp], std::slice::from_mut(&mut p.new_memory()))
+            .unwrap();
         assert!(out[0].actions.iter().all(|a| a.is_finite()));
     }
 
@@ -498,7 +621,10 @@ mod tests {
         // do the same, or the action encoder sees noise it was never trained on.
         let p = policy(MemoryMode::Hamlet);
         let prepared = p.prepare(0, &input(&p, 1, SWAP)).unwrap();
-        assert_eq!(prepared.noise.dims(), &[16, p.config().embodiment.action_dim]);
+        assert_eq!(
+            prepared.noise.dims(),
+            &[16, p.config().embodiment.action_dim]
+        );
         assert!(p.config().action_head.max_action_dim > p.config().embodiment.action_dim);
     }
 

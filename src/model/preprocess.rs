@@ -17,17 +17,36 @@ pub enum PreprocessError {
     #[error(
         "image data has {found} bytes: expected {expected} (height {height} x width {width} x 3 channels, HWC RGB8)"
     )]
-    ByteLength { expected: usize, found: usize, height: u32, width: u32 },
+    ByteLength {
+        expected: usize,
+        found: usize,
+        height: u32,
+        width: u32,
+    },
     #[error("resize target must be at least 1 pixel, got {0}")]
     EmptyTarget(usize),
     #[error("stats.json: {0}")]
     StatsJson(String),
     #[error("stats.json: \"{key}\".{field} has {found} values, expected {expected} ({what})")]
-    StatsLength { key: &'static str, field: &'static str, expected: usize, found: usize, what: &'static str },
+    StatsLength {
+        key: &'static str,
+        field: &'static str,
+        expected: usize,
+        found: usize,
+        what: &'static str,
+    },
     #[error("stats.json: \"{key}\".{field}[{index}] is not finite ({value})")]
-    StatsNotFinite { key: &'static str, field: &'static str, index: usize, value: f32 },
+    StatsNotFinite {
+        key: &'static str,
+        field: &'static str,
+        index: usize,
+        value: f32,
+    },
     #[error("cannot read {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
 }
 
 /// HWC uint8 RGB → HWC f32 in 0..1 at `target`×`target`, the layout the backbone takes
@@ -42,7 +61,12 @@ pub enum PreprocessError {
 /// exactly (its aspect ratio changes) rather than centre-cropped, so no part of the scene — the
 /// gripper at a wrist camera's edge, say — is silently cut away; train and serve with the same
 /// camera geometry.
-pub fn rgb8_to_input(data: &[u8], height: u32, width: u32, target: usize) -> Result<Vec<f32>, PreprocessError> {
+pub fn rgb8_to_input(
+    data: &[u8],
+    height: u32,
+    width: u32,
+    target: usize,
+) -> Result<Vec<f32>, PreprocessError> {
     if height == 0 || width == 0 {
         return Err(PreprocessError::EmptyImage { height, width });
     }
@@ -51,7 +75,12 @@ pub fn rgb8_to_input(data: &[u8], height: u32, width: u32, target: usize) -> Res
     }
     let expected = height as usize * width as usize * 3;
     if data.len() != expected {
-        return Err(PreprocessError::ByteLength { expected, found: data.len(), height, width });
+        return Err(PreprocessError::ByteLength {
+            expected,
+            found: data.len(),
+            height,
+            width,
+        });
     }
     let scaled: Vec<f32> = data.iter().map(|&b| b as f32 / 255.0).collect();
     if height as usize == target && width as usize == target {
@@ -59,9 +88,18 @@ pub fn rgb8_to_input(data: &[u8], height: u32, width: u32, target: usize) -> Res
     }
     let target_u32 = u32::try_from(target).map_err(|_| PreprocessError::EmptyTarget(target))?;
     let image: ImageBuffer<Rgb<f32>, Vec<f32>> = ImageBuffer::from_raw(width, height, scaled)
-        .ok_or(PreprocessError::ByteLength { expected, found: data.len(), height, width })?;
+        .ok_or(PreprocessError::ByteLength {
+            expected,
+            found: data.len(),
+            height,
+            width,
+        })?;
     let resized = imageops::resize(&image, target_u32, target_u32, FilterType::Triangle);
-    Ok(resized.into_raw().into_iter().map(|v| v.clamp(0.0, 1.0)).collect())
+    Ok(resized
+        .into_raw()
+        .into_iter()
+        .map(|v| v.clamp(0.0, 1.0))
+        .collect())
 }
 
 /// Statistics of one feature over the training set, as LeRobot/GR00T write them.
@@ -79,7 +117,8 @@ pub struct FeatureStats {
 }
 
 impl FeatureStats {
-    fn identity(dim: usize) -> Self {
+    /// mean 0, std 1, min −1, max 1: normalizing with these is the identity.
+    pub fn identity(dim: usize) -> Self {
         FeatureStats {
             mean: vec![0.0; dim],
             std: vec![1.0; dim],
@@ -90,7 +129,12 @@ impl FeatureStats {
         }
     }
 
-    fn check(&self, key: &'static str, dim: usize, what: &'static str) -> Result<(), PreprocessError> {
+    fn check(
+        &self,
+        key: &'static str,
+        dim: usize,
+        what: &'static str,
+    ) -> Result<(), PreprocessError> {
         let fields: [(&'static str, Option<&Vec<f32>>); 6] = [
             ("min", Some(&self.min)),
             ("max", Some(&self.max)),
@@ -102,10 +146,21 @@ impl FeatureStats {
         for (field, values) in fields {
             let Some(values) = values else { continue };
             if values.len() != dim {
-                return Err(PreprocessError::StatsLength { key, field, expected: dim, found: values.len(), what });
+                return Err(PreprocessError::StatsLength {
+                    key,
+                    field,
+                    expected: dim,
+                    found: values.len(),
+                    what,
+                });
             }
             if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(PreprocessError::StatsNotFinite { key, field, index, value });
+                return Err(PreprocessError::StatsNotFinite {
+                    key,
+                    field,
+                    index,
+                    value,
+                });
             }
         }
         Ok(())
@@ -128,21 +183,31 @@ impl Stats {
     /// min −1, max 1 everywhere, so normalization is the identity: for random-init checkpoints
     /// that have no training data behind them.
     pub fn identity(state_dim: usize, action_dim: usize) -> Self {
-        Stats { state: FeatureStats::identity(state_dim), action: FeatureStats::identity(action_dim) }
+        Stats {
+            state: FeatureStats::identity(state_dim),
+            action: FeatureStats::identity(action_dim),
+        }
     }
 
     /// Parses and checks that each key's fields agree in length (against `min`'s length).
     pub fn from_json(text: &str) -> Result<Self, PreprocessError> {
-        let stats: Stats = serde_json::from_str(text).map_err(|e| PreprocessError::StatsJson(e.to_string()))?;
-        stats.state.check(STATE_KEY, stats.state.min.len(), "the length of its min")?;
-        stats.action.check(ACTION_KEY, stats.action.min.len(), "the length of its min")?;
+        let stats: Stats =
+            serde_json::from_str(text).map_err(|e| PreprocessError::StatsJson(e.to_string()))?;
+        stats
+            .state
+            .check(STATE_KEY, stats.state.min.len(), "the length of its min")?;
+        stats
+            .action
+            .check(ACTION_KEY, stats.action.min.len(), "the length of its min")?;
         Ok(stats)
     }
 
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, PreprocessError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| PreprocessError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| PreprocessError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
         Self::from_json(&text)
     }
 
@@ -153,8 +218,10 @@ impl Stats {
     /// Checks every field against the embodiment's dimensions; call once at load time so that
     /// [`Stats::normalize_state`] and [`Stats::denormalize_action`] never see a mismatch.
     pub fn validate(&self, state_dim: usize, action_dim: usize) -> Result<(), PreprocessError> {
-        self.state.check(STATE_KEY, state_dim, "embodiment.state_dim")?;
-        self.action.check(ACTION_KEY, action_dim, "embodiment.action_dim")
+        self.state
+            .check(STATE_KEY, state_dim, "embodiment.state_dim")?;
+        self.action
+            .check(ACTION_KEY, action_dim, "embodiment.action_dim")
     }
 
     pub fn state_dim(&self) -> usize {
@@ -173,11 +240,13 @@ impl Stats {
         state
             .iter()
             .enumerate()
-            .map(|(i, &x)| match (self.state.min.get(i), self.state.max.get(i)) {
-                (Some(&lo), Some(&hi)) if hi != lo => 2.0 * (x - lo) / (hi - lo) - 1.0,
-                (Some(_), Some(_)) => 0.0,
-                _ => x,
-            })
+            .map(
+                |(i, &x)| match (self.state.min.get(i), self.state.max.get(i)) {
+                    (Some(&lo), Some(&hi)) if hi != lo => 2.0 * (x - lo) / (hi - lo) - 1.0,
+                    (Some(_), Some(_)) => 0.0,
+                    _ => x,
+                },
+            )
             .collect()
     }
 
@@ -187,10 +256,12 @@ impl Stats {
         action
             .iter()
             .enumerate()
-            .map(|(i, &y)| match (self.action.min.get(i), self.action.max.get(i)) {
-                (Some(&lo), Some(&hi)) => (y + 1.0) / 2.0 * (hi - lo) + lo,
-                _ => y,
-            })
+            .map(
+                |(i, &y)| match (self.action.min.get(i), self.action.max.get(i)) {
+                    (Some(&lo), Some(&hi)) => (y + 1.0) / 2.0 * (hi - lo) + lo,
+                    _ => y,
+                },
+            )
             .collect()
     }
 
@@ -200,11 +271,13 @@ impl Stats {
         action
             .iter()
             .enumerate()
-            .map(|(i, &x)| match (self.action.min.get(i), self.action.max.get(i)) {
-                (Some(&lo), Some(&hi)) if hi != lo => 2.0 * (x - lo) / (hi - lo) - 1.0,
-                (Some(_), Some(_)) => 0.0,
-                _ => x,
-            })
+            .map(
+                |(i, &x)| match (self.action.min.get(i), self.action.max.get(i)) {
+                    (Some(&lo), Some(&hi)) if hi != lo => 2.0 * (x - lo) / (hi - lo) - 1.0,
+                    (Some(_), Some(_)) => 0.0,
+                    _ => x,
+                },
+            )
             .collect()
     }
 }
@@ -254,9 +327,18 @@ mod tests {
     #[test]
     fn byte_length_errors_name_the_expected_length() {
         let err = rgb8_to_input(&[0u8; 10], 2, 2, 4).unwrap_err().to_string();
-        assert!(err.contains("expected 12") && err.contains("has 10 bytes"), "{err}");
-        assert!(matches!(rgb8_to_input(&[], 0, 2, 4), Err(PreprocessError::EmptyImage { .. })));
-        assert!(matches!(rgb8_to_input(&[0u8; 12], 2, 2, 0), Err(PreprocessError::EmptyTarget(0))));
+        assert!(
+            err.contains("expected 12") && err.contains("has 10 bytes"),
+            "{err}"
+        );
+        assert!(matches!(
+            rgb8_to_input(&[], 0, 2, 4),
+            Err(PreprocessError::EmptyImage { .. })
+        ));
+        assert!(matches!(
+            rgb8_to_input(&[0u8; 12], 2, 2, 0),
+            Err(PreprocessError::EmptyTarget(0))
+        ));
     }
 
     fn sample_stats() -> Stats {
@@ -278,17 +360,28 @@ mod tests {
     fn min_max_normalization_round_trips() -> TestResult {
         let stats = sample_stats();
         assert_eq!(stats.normalize_state(&[0.5, 2.0, 7.0]), vec![0.0, 1.0, 0.0]);
-        assert_eq!(stats.normalize_state(&[0.0, -2.0, 5.0]), vec![-1.0, -1.0, 0.0]);
+        assert_eq!(
+            stats.normalize_state(&[0.0, -2.0, 5.0]),
+            vec![-1.0, -1.0, 0.0]
+        );
         let action = [0.25f32, 7.5, 3.0];
         let back = stats.denormalize_action(&stats.normalize_action(&action));
         for (a, b) in action.iter().zip(&back) {
             assert!((a - b).abs() < 1e-6, "{action:?} vs {back:?}");
         }
         // A constant dimension maps back to its min from any normalized value.
-        assert_eq!(stats.denormalize_action(&[1.0, -1.0, 0.7]), vec![0.5, 0.0, 3.0]);
+        assert_eq!(
+            stats.denormalize_action(&[1.0, -1.0, 0.7]),
+            vec![0.5, 0.0, 3.0]
+        );
         let id = Stats::identity(3, 2);
-        let close = |a: &[f32], b: &[f32]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
-        assert!(close(&id.normalize_state(&[0.3, -0.7, 1.0]), &[0.3, -0.7, 1.0]));
+        let close = |a: &[f32], b: &[f32]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6)
+        };
+        assert!(close(
+            &id.normalize_state(&[0.3, -0.7, 1.0]),
+            &[0.3, -0.7, 1.0]
+        ));
         assert!(close(&id.denormalize_action(&[0.25, -1.0]), &[0.25, -1.0]));
         Ok(())
     }
@@ -301,17 +394,31 @@ mod tests {
         assert_eq!(Stats::from_json(&json)?, stats);
         stats.validate(3, 3)?;
         let err = stats.validate(4, 3).unwrap_err().to_string();
-        assert!(err.contains("\"observation.state\".min") && err.contains("3") && err.contains("4"), "{err}");
+        assert!(
+            err.contains("\"observation.state\".min") && err.contains("3") && err.contains("4"),
+            "{err}"
+        );
         let err = stats.validate(3, 2).unwrap_err().to_string();
-        assert!(err.contains("\"action\"") && err.contains("embodiment.action_dim"), "{err}");
+        assert!(
+            err.contains("\"action\"") && err.contains("embodiment.action_dim"),
+            "{err}"
+        );
 
         let ragged = r#"{"observation.state": {"mean": [0], "std": [1], "min": [0, 1], "max": [1, 2]},
                          "action": {"mean": [0], "std": [1], "min": [0], "max": [1]},
                          "observation.images.table": {"mean": [[[0.5]]]}}"#;
         let err = Stats::from_json(ragged).unwrap_err().to_string();
-        assert!(err.contains("\"observation.state\".mean has 1 values, expected 2"), "{err}");
-        let err = Stats::from_json(r#"{"action": {}}"#).unwrap_err().to_string();
-        assert!(err.contains("observation.state") || err.contains("missing field"), "{err}");
+        assert!(
+            err.contains("\"observation.state\".mean has 1 values, expected 2"),
+            "{err}"
+        );
+        let err = Stats::from_json(r#"{"action": {}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("observation.state") || err.contains("missing field"),
+            "{err}"
+        );
         Ok(())
     }
 }

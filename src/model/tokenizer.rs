@@ -14,7 +14,10 @@ use std::path::Path;
 use tokenizers::models::wordlevel::WordLevel;
 use tokenizers::normalizers::Lowercase;
 use tokenizers::pre_tokenizers::bert::BertPreTokenizer;
-use tokenizers::{NormalizedString, Normalizer, OffsetReferential, OffsetType, PreTokenizedString, PreTokenizer, Tokenizer};
+use tokenizers::{
+    NormalizedString, Normalizer, OffsetReferential, OffsetType, PreTokenizedString, PreTokenizer,
+    Tokenizer,
+};
 
 /// Id 0: padding, so a zero-filled id tensor is all padding.
 pub const PAD_TOKEN: &str = "[PAD]";
@@ -30,11 +33,17 @@ pub enum TokenizerError {
         words.len(),
         words.iter().map(|w| format!("{w:?}")).collect::<Vec<_>>().join(", ")
     )]
-    UnknownWords { words: Vec<String>, vocab_size: usize },
+    UnknownWords {
+        words: Vec<String>,
+        vocab_size: usize,
+    },
     #[error("cannot build a vocabulary: the instructions contain no words")]
     NoWords,
     #[error("cannot read tokenizer file {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("invalid tokenizer.json: {0}")]
     Parse(String),
     #[error("tokenizer failed on {text:?}: {message}")]
@@ -84,20 +93,25 @@ impl InstructionTokenizer {
 
     /// Parses a Hugging Face `tokenizer.json`.
     pub fn from_json_bytes(bytes: &[u8]) -> Result<Self, TokenizerError> {
-        let inner = Tokenizer::from_bytes(bytes).map_err(|e| TokenizerError::Parse(e.to_string()))?;
+        let inner =
+            Tokenizer::from_bytes(bytes).map_err(|e| TokenizerError::Parse(e.to_string()))?;
         Ok(Self::wrap(inner))
     }
 
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, TokenizerError> {
         let path = path.as_ref();
-        let bytes =
-            std::fs::read(path).map_err(|source| TokenizerError::Io { path: path.display().to_string(), source })?;
+        let bytes = std::fs::read(path).map_err(|source| TokenizerError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
         Self::from_json_bytes(&bytes)
     }
 
     /// The `tokenizer.json` text (pretty-printed, Hugging Face format).
     pub fn to_json_string(&self) -> Result<String, TokenizerError> {
-        self.inner.to_string(true).map_err(|e| TokenizerError::Serialize(e.to_string()))
+        self.inner
+            .to_string(true)
+            .map_err(|e| TokenizerError::Serialize(e.to_string()))
     }
 
     /// Tokens in the vocabulary, `[PAD]` and `[UNK]` included; must not exceed
@@ -123,7 +137,10 @@ impl InstructionTokenizer {
         let encoding = self
             .inner
             .encode(text, false)
-            .map_err(|e| TokenizerError::Encode { text: text.to_string(), message: e.to_string() })?;
+            .map_err(|e| TokenizerError::Encode {
+                text: text.to_string(),
+                message: e.to_string(),
+            })?;
         let ids = encoding.get_ids();
         if ids.is_empty() {
             return Err(TokenizerError::EmptyInstruction);
@@ -140,7 +157,10 @@ impl InstructionTokenizer {
                 }
             }
             if !unknown.is_empty() {
-                return Err(TokenizerError::UnknownWords { words: unknown, vocab_size: self.vocab_size() });
+                return Err(TokenizerError::UnknownWords {
+                    words: unknown,
+                    vocab_size: self.vocab_size(),
+                });
             }
         }
         Ok(ids.to_vec())
@@ -155,11 +175,16 @@ impl InstructionTokenizer {
 /// The words of `text` exactly as the built tokenizer sees them: [`Lowercase`], then
 /// [`BertPreTokenizer`] (split on whitespace, isolate each punctuation character).
 fn split_words(text: &str) -> Result<Vec<String>, TokenizerError> {
-    let fail = |e: tokenizers::Error| TokenizerError::Encode { text: text.to_string(), message: e.to_string() };
+    let fail = |e: tokenizers::Error| TokenizerError::Encode {
+        text: text.to_string(),
+        message: e.to_string(),
+    };
     let mut normalized = NormalizedString::from(text);
     Lowercase.normalize(&mut normalized).map_err(fail)?;
     let mut pretokenized = PreTokenizedString::from(normalized);
-    BertPreTokenizer.pre_tokenize(&mut pretokenized).map_err(fail)?;
+    BertPreTokenizer
+        .pre_tokenize(&mut pretokenized)
+        .map_err(fail)?;
     Ok(pretokenized
         .get_splits(OffsetReferential::Normalized, OffsetType::Byte)
         .into_iter()
@@ -171,8 +196,11 @@ fn split_words(text: &str) -> Result<Vec<String>, TokenizerError> {
 mod tests {
     use super::*;
 
-    const INSTRUCTIONS: [&str; 3] =
-        ["Pick up the red cube and place it in the bowl.", "Pick the cube twice", "cover the cube, then stack"];
+    const INSTRUCTIONS: [&str; 3] = [
+        "Pick up the red cube and place it in the bowl.",
+        "Pick the cube twice",
+        "cover the cube, then stack",
+    ];
 
     #[test]
     fn vocabulary_is_pad_unk_then_sorted_words() -> Result<(), TokenizerError> {
@@ -185,7 +213,10 @@ mod tests {
         assert_eq!(tok.token_to_id("and"), Some(4));
         assert_eq!(tok.vocab_size(), 2 + 16);
         let ids = tok.encode("PICK the Cube.")?;
-        let expected: Vec<u32> = ["pick", "the", "cube", "."].iter().filter_map(|w| tok.token_to_id(w)).collect();
+        let expected: Vec<u32> = ["pick", "the", "cube", "."]
+            .iter()
+            .filter_map(|w| tok.token_to_id(w))
+            .collect();
         assert_eq!(ids, expected);
         Ok(())
     }
@@ -200,21 +231,37 @@ mod tests {
         for text in INSTRUCTIONS {
             assert_eq!(back.encode(text)?, tok.encode(text)?);
         }
-        let dir = tempfile::tempdir().map_err(|source| TokenizerError::Io { path: "tempdir".into(), source })?;
+        let dir = tempfile::tempdir().map_err(|source| TokenizerError::Io {
+            path: "tempdir".into(),
+            source,
+        })?;
         let path = dir.path().join("tokenizer.json");
-        std::fs::write(&path, &json).map_err(|source| TokenizerError::Io { path: "write".into(), source })?;
-        assert_eq!(InstructionTokenizer::from_file(&path)?.encode("stack")?, tok.encode("stack")?);
+        std::fs::write(&path, &json).map_err(|source| TokenizerError::Io {
+            path: "write".into(),
+            source,
+        })?;
+        assert_eq!(
+            InstructionTokenizer::from_file(&path)?.encode("stack")?,
+            tok.encode("stack")?
+        );
         Ok(())
     }
 
     #[test]
     fn unknown_words_are_named_and_the_vocabulary_is_called_closed() -> Result<(), TokenizerError> {
         let tok = InstructionTokenizer::build_word_level(&INSTRUCTIONS)?;
-        let err = tok.encode("pick the Green cube and the green bowl!").unwrap_err();
+        let err = tok
+            .encode("pick the Green cube and the green bowl!")
+            .unwrap_err();
         let msg = err.to_string();
-        assert!(msg.contains("\"Green\"") && msg.contains("\"!\"") && msg.contains("closed vocabulary"), "{msg}");
+        assert!(
+            msg.contains("\"Green\"") && msg.contains("\"!\"") && msg.contains("closed vocabulary"),
+            "{msg}"
+        );
         match err {
-            TokenizerError::UnknownWords { words, .. } => assert_eq!(words, ["Green", "green", "!"]),
+            TokenizerError::UnknownWords { words, .. } => {
+                assert_eq!(words, ["Green", "green", "!"])
+            }
             other => panic!("unexpected error {other}"),
         }
         Ok(())
@@ -223,11 +270,25 @@ mod tests {
     #[test]
     fn empty_instructions_and_files_are_errors() -> Result<(), TokenizerError> {
         let tok = InstructionTokenizer::build_word_level(&INSTRUCTIONS)?;
-        assert!(matches!(tok.encode(""), Err(TokenizerError::EmptyInstruction)));
-        assert!(matches!(tok.encode(" \t\n"), Err(TokenizerError::EmptyInstruction)));
-        assert!(matches!(InstructionTokenizer::build_word_level(&["  "]), Err(TokenizerError::NoWords)));
-        assert!(matches!(InstructionTokenizer::from_json_bytes(b"{not json"), Err(TokenizerError::Parse(_))));
-        let err = InstructionTokenizer::from_file("/nonexistent/tokenizer.json").unwrap_err().to_string();
+        assert!(matches!(
+            tok.encode(""),
+            Err(TokenizerError::EmptyInstruction)
+        ));
+        assert!(matches!(
+            tok.encode(" \t\n"),
+            Err(TokenizerError::EmptyInstruction)
+        ));
+        assert!(matches!(
+            InstructionTokenizer::build_word_level(&["  "]),
+            Err(TokenizerError::NoWords)
+        ));
+        assert!(matches!(
+            InstructionTokenizer::from_json_bytes(b"{not json"),
+            Err(TokenizerError::Parse(_))
+        ));
+        let err = InstructionTokenizer::from_file("/nonexistent/tokenizer.json")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("/nonexistent/tokenizer.json"), "{err}");
         Ok(())
     }

@@ -28,12 +28,22 @@ impl Embeddings {
     fn new(cfg: &VisionConfig, vb: VarBuilder) -> Result<Self> {
         let (d, p) = (cfg.hidden_size, cfg.patch_size);
         let pe = vb.pp("patch_embedding");
-        let weight = pe.get_with_hints((d, 3, p, p), "weight", Init::Randn { mean: 0.0, stdev: INIT_STD })?;
+        let weight = pe.get_with_hints(
+            (d, 3, p, p),
+            "weight",
+            Init::Randn {
+                mean: 0.0,
+                stdev: INIT_STD,
+            },
+        )?;
         let patch_bias = pe.get_with_hints(d, "bias", Init::Const(0.0))?;
         let position = vb.pp("position_embedding").get_with_hints(
             (cfg.patches_per_image(), d),
             "weight",
-            Init::Randn { mean: 0.0, stdev: INIT_STD },
+            Init::Randn {
+                mean: 0.0,
+                stdev: INIT_STD,
+            },
         )?;
         Ok(Embeddings {
             patch_weight: weight.reshape((d, 3 * p * p))?,
@@ -66,7 +76,8 @@ impl Embeddings {
             );
         }
         let patches = self.patchify(pixels)?;
-        let x = Linear::from_tensors(self.patch_weight.clone(), Some(self.patch_bias.clone())).forward(&patches)?;
+        let x = Linear::from_tensors(self.patch_weight.clone(), Some(self.patch_bias.clone()))
+            .forward(&patches)?;
         x.broadcast_add(&self.position)
     }
 }
@@ -99,7 +110,8 @@ impl Module for SelfAttention {
         let k = split_heads(&self.k_proj.forward(x)?, self.heads)?;
         let v = split_heads(&self.v_proj.forward(x)?, self.heads)?;
         // Every patch sees every patch: no mask.
-        self.out_proj.forward(&merge_heads(&attention(&q, &k, &v, None)?)?)
+        self.out_proj
+            .forward(&merge_heads(&attention(&q, &k, &v, None)?)?)
     }
 }
 
@@ -166,13 +178,29 @@ impl VisionModel {
             );
         }
         if cfg.num_heads == 0 || !cfg.hidden_size.is_multiple_of(cfg.num_heads) {
-            bail!("vision.hidden_size {} must be divisible by vision.num_heads {}", cfg.hidden_size, cfg.num_heads);
+            bail!(
+                "vision.hidden_size {} must be divisible by vision.num_heads {}",
+                cfg.hidden_size,
+                cfg.num_heads
+            );
         }
         let embeddings = Embeddings::new(cfg, vb.pp("embeddings"))?;
         let enc = vb.pp("encoder").pp("layers");
-        let layers = (0..cfg.num_layers).map(|i| EncoderLayer::new(cfg, enc.pp(i))).collect::<Result<Vec<_>>>()?;
-        let post_layernorm = LayerNorm::new(cfg.hidden_size, cfg.layer_norm_eps, true, vb.pp("post_layernorm"))?;
-        Ok(VisionModel { embeddings, layers, post_layernorm, cfg: cfg.clone() })
+        let layers = (0..cfg.num_layers)
+            .map(|i| EncoderLayer::new(cfg, enc.pp(i)))
+            .collect::<Result<Vec<_>>>()?;
+        let post_layernorm = LayerNorm::new(
+            cfg.hidden_size,
+            cfg.layer_norm_eps,
+            true,
+            vb.pp("post_layernorm"),
+        )?;
+        Ok(VisionModel {
+            embeddings,
+            layers,
+            post_layernorm,
+            cfg: cfg.clone(),
+        })
     }
 
     /// Image tokens per view.
@@ -224,14 +252,21 @@ mod tests {
         let (model, cfg) = tiny_vision()?;
         let (p, s, d) = (cfg.patch_size, cfg.image_size, cfg.hidden_size);
         let pixels = Tensor::randn(0f32, 1.0, (2, 3, s, s), &dev)?;
-        let ours = model.embeddings.forward(&pixels)?.broadcast_sub(&model.embeddings.position)?;
+        let ours = model
+            .embeddings
+            .forward(&pixels)?
+            .broadcast_sub(&model.embeddings.position)?;
         let kernel = model.embeddings.patch_weight.reshape((d, 3, p, p))?;
         let conv = pixels
             .conv2d(&kernel, 0, p, 1, 1)?
             .broadcast_add(&model.embeddings.patch_bias.reshape((1, d, 1, 1))?)?
             .flatten_from(2)?
             .transpose(1, 2)?;
-        let diff = (ours - conv)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>()?;
+        let diff = (ours - conv)?
+            .abs()?
+            .flatten_all()?
+            .max(0)?
+            .to_scalar::<f32>()?;
         assert!(diff < 1e-4, "patchify differs from conv2d by {diff}");
         Ok(())
     }
@@ -239,7 +274,9 @@ mod tests {
     #[test]
     fn wrong_image_size_names_the_expected_shape() -> Result<()> {
         let (model, _) = tiny_vision()?;
-        let err = model.forward(&Tensor::zeros((1, 3, 32, 32), DType::F32, &Device::Cpu)?).unwrap_err();
+        let err = model
+            .forward(&Tensor::zeros((1, 3, 32, 32), DType::F32, &Device::Cpu)?)
+            .unwrap_err();
         assert!(err.to_string().contains("[N, 3, 64, 64]"), "{err}");
         Ok(())
     }
@@ -252,7 +289,11 @@ mod tests {
         let b = Tensor::randn(0f32, 0.5, (1, 3, s, s), &Device::Cpu)?;
         let both = model.forward(&Tensor::cat(&[&a, &b], 0)?)?;
         let alone = model.forward(&a)?;
-        let diff = (both.i(0..1)? - alone)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>()?;
+        let diff = (both.i(0..1)? - alone)?
+            .abs()?
+            .flatten_all()?
+            .max(0)?
+            .to_scalar::<f32>()?;
         assert!(diff < 1e-5);
         Ok(())
     }

@@ -29,7 +29,9 @@ impl From<ServiceError> for Status {
                 | StoreError::Evicted { .. } => Code::NotFound,
                 StoreError::AlreadyExists { .. } => Code::AlreadyExists,
                 StoreError::AtCapacity { .. } => Code::ResourceExhausted,
-                StoreError::StepConflict { .. } | StoreError::StepOutOfOrder { .. } => Code::FailedPrecondition,
+                StoreError::StepConflict { .. } | StoreError::StepOutOfOrder { .. } => {
+                    Code::FailedPrecondition
+                }
             },
             ServiceError::Engine(en) => match en {
                 EngineError::QueueFull { .. } => Code::ResourceExhausted,
@@ -83,7 +85,11 @@ impl<S: NamedService> NamedService for OversizeAsResourceExhausted<S> {
 
 impl<S> tonic::codegen::Service<http::Request<Body>> for OversizeAsResourceExhausted<S>
 where
-    S: tonic::codegen::Service<http::Request<Body>, Response = http::Response<Body>, Error = Infallible>,
+    S: tonic::codegen::Service<
+        http::Request<Body>,
+        Response = http::Response<Body>,
+        Error = Infallible,
+    >,
     S::Future: Send + 'static,
 {
     type Response = http::Response<Body>;
@@ -96,7 +102,13 @@ where
 
     fn call(&mut self, req: http::Request<Body>) -> Self::Future {
         // "/hamlet.v1.PolicyService/Act" -> "Act"
-        let method = req.uri().path().rsplit('/').next().unwrap_or_default().to_string();
+        let method = req
+            .uri()
+            .path()
+            .rsplit('/')
+            .next()
+            .unwrap_or_default()
+            .to_string();
         let metrics = self.metrics.clone();
         let fut = self.inner.call(req);
         Box::pin(async move {
@@ -132,24 +144,73 @@ mod tests {
     #[test]
     fn codes_follow_the_contract() {
         let cases: Vec<(ServiceError, Code)> = vec![
-            (ValidationError::EmptyInstruction.into(), Code::InvalidArgument),
-            (ServiceError::Tokenizer("unknown word".into()), Code::InvalidArgument),
-            (StoreError::Unknown { id: "a".into() }.into(), Code::NotFound),
-            (StoreError::Ended { id: "a".into() }.into(), Code::NotFound),
-            (StoreError::Expired { id: "a".into(), ttl_secs: 1.0 }.into(), Code::NotFound),
-            (StoreError::Evicted { id: "a".into(), max: 2 }.into(), Code::NotFound),
-            (StoreError::AlreadyExists { id: "a".into() }.into(), Code::AlreadyExists),
-            (StoreError::AtCapacity { max: 2 }.into(), Code::ResourceExhausted),
-            (StoreError::StepConflict { id: "a".into(), step: 1, expected: 2 }.into(), Code::FailedPrecondition),
             (
-                StoreError::StepOutOfOrder { id: "a".into(), got: 5, expected: 2, retry: String::new() }.into(),
+                ValidationError::EmptyInstruction.into(),
+                Code::InvalidArgument,
+            ),
+            (
+                ServiceError::Tokenizer("unknown word".into()),
+                Code::InvalidArgument,
+            ),
+            (
+                StoreError::Unknown { id: "a".into() }.into(),
+                Code::NotFound,
+            ),
+            (StoreError::Ended { id: "a".into() }.into(), Code::NotFound),
+            (
+                StoreError::Expired {
+                    id: "a".into(),
+                    ttl_secs: 1.0,
+                }
+                .into(),
+                Code::NotFound,
+            ),
+            (
+                StoreError::Evicted {
+                    id: "a".into(),
+                    max: 2,
+                }
+                .into(),
+                Code::NotFound,
+            ),
+            (
+                StoreError::AlreadyExists { id: "a".into() }.into(),
+                Code::AlreadyExists,
+            ),
+            (
+                StoreError::AtCapacity { max: 2 }.into(),
+                Code::ResourceExhausted,
+            ),
+            (
+                StoreError::StepConflict {
+                    id: "a".into(),
+                    step: 1,
+                    expected: 2,
+                }
+                .into(),
                 Code::FailedPrecondition,
             ),
-            (EngineError::QueueFull { depth: 4 }.into(), Code::ResourceExhausted),
+            (
+                StoreError::StepOutOfOrder {
+                    id: "a".into(),
+                    got: 5,
+                    expected: 2,
+                    retry: String::new(),
+                }
+                .into(),
+                Code::FailedPrecondition,
+            ),
+            (
+                EngineError::QueueFull { depth: 4 }.into(),
+                Code::ResourceExhausted,
+            ),
             (EngineError::Stopped.into(), Code::Unavailable),
             (EngineError::Panicked("x".into()).into(), Code::Internal),
             (ServiceError::Draining, Code::Unavailable),
-            (ServiceError::MessageTooLarge("x".into()), Code::ResourceExhausted),
+            (
+                ServiceError::MessageTooLarge("x".into()),
+                Code::ResourceExhausted,
+            ),
             (ServiceError::Internal("x".into()), Code::Internal),
         ];
         for (e, code) in cases {

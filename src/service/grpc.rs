@@ -23,8 +23,8 @@ use crate::metrics::Metrics;
 use crate::model::policy::{noise_seed, Policy, StepInput};
 use crate::proto::v1::policy_service_server::PolicyService;
 use crate::proto::v1::{
-    ActRequest, ActResponse, CameraSpec, EndEpisodeRequest, EndEpisodeResponse, GetMetadataRequest, PolicyMetadata,
-    StartEpisodeRequest, StartEpisodeResponse, Timing,
+    ActRequest, ActResponse, CameraSpec, EndEpisodeRequest, EndEpisodeResponse, GetMetadataRequest,
+    PolicyMetadata, StartEpisodeRequest, StartEpisodeResponse, Timing,
 };
 use crate::session::store::{Begin, EpisodeStore};
 
@@ -65,16 +65,28 @@ fn ms(d: Duration) -> f64 {
 }
 
 impl PolicyServiceImpl {
-    pub fn new(policy: Arc<Policy>, store: EpisodeStore, engine: Engine, metrics: Arc<Metrics>) -> Self {
+    pub fn new(
+        policy: Arc<Policy>,
+        store: EpisodeStore,
+        engine: Engine,
+        metrics: Arc<Metrics>,
+    ) -> Self {
         let cfg = policy.config();
-        let spec = ObservationSpec { cameras: cfg.embodiment.cameras.clone(), state_dim: cfg.embodiment.state_dim };
+        let spec = ObservationSpec {
+            cameras: cfg.embodiment.cameras.clone(),
+            state_dim: cfg.embodiment.state_dim,
+        };
         let metadata = PolicyMetadata {
             model_name: cfg.model_name.clone(),
             cameras: cfg
                 .embodiment
                 .cameras
                 .iter()
-                .map(|c| CameraSpec { name: c.name.clone(), height: c.height, width: c.width })
+                .map(|c| CameraSpec {
+                    name: c.name.clone(),
+                    height: c.height,
+                    width: c.width,
+                })
                 .collect(),
             state_dim: cfg.embodiment.state_dim as u32,
             action_dim: cfg.embodiment.action_dim as u32,
@@ -158,7 +170,11 @@ impl PolicyServiceImpl {
         status
     }
 
-    fn finish<T>(&self, method: &'static str, result: Result<T, ServiceError>) -> Result<T, Status> {
+    fn finish<T>(
+        &self,
+        method: &'static str,
+        result: Result<T, ServiceError>,
+    ) -> Result<T, Status> {
         let result = result.map_err(|e| {
             let status = Status::from(e);
             tracing::debug!(method, code = ?status.code(), message = status.message(), "call failed");
@@ -172,7 +188,10 @@ impl PolicyServiceImpl {
         result
     }
 
-    fn start_episode_inner(&self, req: StartEpisodeRequest) -> Result<StartEpisodeResponse, ServiceError> {
+    fn start_episode_inner(
+        &self,
+        req: StartEpisodeRequest,
+    ) -> Result<StartEpisodeResponse, ServiceError> {
         let instruction = validation::validate_instruction(&req.instruction)?;
         let episode_id = if req.episode_id.is_empty() {
             uuid::Uuid::new_v4().to_string()
@@ -180,10 +199,19 @@ impl PolicyServiceImpl {
             validation::validate_episode_id(&req.episode_id)?;
             req.episode_id
         };
-        let tokens = self.inner.policy.tokenize(instruction).map_err(|e| ServiceError::Tokenizer(e.to_string()))?;
-        self.inner.store.start(&episode_id, tokens, self.inner.policy.new_memory())?;
+        let tokens = self
+            .inner
+            .policy
+            .tokenize(instruction)
+            .map_err(|e| ServiceError::Tokenizer(e.to_string()))?;
+        self.inner
+            .store
+            .start(&episode_id, tokens, self.inner.policy.new_memory())?;
         tracing::debug!(episode_id = %episode_id, "episode started");
-        Ok(StartEpisodeResponse { episode_id, history_length: self.inner.policy.history_length() as u32 })
+        Ok(StartEpisodeResponse {
+            episode_id,
+            history_length: self.inner.policy.history_length() as u32,
+        })
     }
 
     /// One step of one episode: the semantics of both `Act` and each `StreamAct` message.
@@ -193,7 +221,11 @@ impl PolicyServiceImpl {
         let decoded = self.inner.spec.decode(req.observation.as_ref())?;
         let decode_time = started.elapsed();
         let mut ticket = loop {
-            match self.inner.store.begin_step(&req.episode_id, req.step, decoded.digest)? {
+            match self
+                .inner
+                .store
+                .begin_step(&req.episode_id, req.step, decoded.digest)?
+            {
                 Begin::Replay(response) => return Ok(response),
                 // Returns once the other call for this episode finished, committed or not.
                 Begin::Wait(mut done) => {
@@ -202,7 +234,9 @@ impl PolicyServiceImpl {
                 Begin::Compute(ticket) => break ticket,
             }
         };
-        let memory = ticket.take_memory().ok_or_else(|| ServiceError::Internal("step ticket without memory".into()))?;
+        let memory = ticket
+            .take_memory()
+            .ok_or_else(|| ServiceError::Internal("step ticket without memory".into()))?;
         let input = StepInput {
             images: decoded.images,
             state: decoded.state,
@@ -230,9 +264,17 @@ impl PolicyServiceImpl {
         let response = ActResponse {
             episode_id: req.episode_id,
             step: req.step,
-            actions: Some(validation::actions_tensor(&stepped.output.actions, horizon, dim)),
+            actions: Some(validation::actions_tensor(
+                &stepped.output.actions,
+                horizon,
+                dim,
+            )),
             // The current frame always counts (single_frame mode never pushes to its window).
-            history_filled: stepped.memory.filled().clamp(1, self.inner.policy.history_length().max(1)) as u32,
+            history_filled: stepped
+                .memory
+                .filled()
+                .clamp(1, self.inner.policy.history_length().max(1))
+                as u32,
             timing: Some(Timing {
                 queue_ms: ms(stepped.queue_time),
                 decode_ms: ms(decode_time),
@@ -250,8 +292,12 @@ impl PolicyServiceImpl {
 
 #[tonic::async_trait]
 impl PolicyService for PolicyServiceImpl {
-    async fn get_metadata(&self, _req: Request<GetMetadataRequest>) -> Result<Response<PolicyMetadata>, Status> {
-        self.unary("GetMetadata", async { Ok(self.inner.metadata.clone()) }).await
+    async fn get_metadata(
+        &self,
+        _req: Request<GetMetadataRequest>,
+    ) -> Result<Response<PolicyMetadata>, Status> {
+        self.unary("GetMetadata", async { Ok(self.inner.metadata.clone()) })
+            .await
     }
 
     async fn start_episode(
@@ -259,7 +305,8 @@ impl PolicyService for PolicyServiceImpl {
         req: Request<StartEpisodeRequest>,
     ) -> Result<Response<StartEpisodeResponse>, Status> {
         let req = req.into_inner();
-        self.unary("StartEpisode", async { self.start_episode_inner(req) }).await
+        self.unary("StartEpisode", async { self.start_episode_inner(req) })
+            .await
     }
 
     async fn act(&self, req: Request<ActRequest>) -> Result<Response<ActResponse>, Status> {
@@ -267,7 +314,10 @@ impl PolicyService for PolicyServiceImpl {
         self.unary("Act", self.act_one(req)).await
     }
 
-    async fn end_episode(&self, req: Request<EndEpisodeRequest>) -> Result<Response<EndEpisodeResponse>, Status> {
+    async fn end_episode(
+        &self,
+        req: Request<EndEpisodeRequest>,
+    ) -> Result<Response<EndEpisodeResponse>, Status> {
         let req = req.into_inner();
         self.unary("EndEpisode", async {
             validation::validate_episode_id(&req.episode_id)?;

@@ -33,17 +33,25 @@ use crate::session::store::{EpisodeStore, StoreConfig};
 /// `m` or `h` (`250ms`, `300s`, `5m`, `1h`).
 pub fn parse_duration(s: &str) -> Result<Duration, String> {
     let s = s.trim();
-    let split = s.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(s.len());
+    let split = s
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(s.len());
     let (num, unit) = s.split_at(split);
-    let value: f64 = num
-        .parse()
-        .map_err(|_| format!("invalid duration {s:?}: expected seconds or a number with ms, s, m or h, e.g. 300s"))?;
+    let value: f64 = num.parse().map_err(|_| {
+        format!(
+            "invalid duration {s:?}: expected seconds or a number with ms, s, m or h, e.g. 300s"
+        )
+    })?;
     let scale = match unit.trim() {
         "" | "s" => 1.0,
         "ms" => 1e-3,
         "m" => 60.0,
         "h" => 3600.0,
-        other => return Err(format!("invalid duration unit {other:?} in {s:?}: expected ms, s, m or h")),
+        other => {
+            return Err(format!(
+                "invalid duration unit {other:?} in {s:?}: expected ms, s, m or h"
+            ))
+        }
     };
     Duration::try_from_secs_f64(value * scale).map_err(|e| format!("invalid duration {s:?}: {e}"))
 }
@@ -133,12 +141,17 @@ impl ServeArgs {
 pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let (checkpoint, mode) = (args.checkpoint.clone(), args.memory_mode);
     let policy = tokio::task::spawn_blocking(move || match &checkpoint {
-        Some(dir) => Policy::load(dir, mode).map_err(|e| anyhow::anyhow!("loading checkpoint {}: {e}", dir.display())),
-        None => Policy::builtin(mode).map_err(|e| anyhow::anyhow!("loading the built-in model: {e}")),
+        Some(dir) => Policy::load(dir, mode)
+            .map_err(|e| anyhow::anyhow!("loading checkpoint {}: {e}", dir.display())),
+        None => {
+            Policy::builtin(mode).map_err(|e| anyhow::anyhow!("loading the built-in model: {e}"))
+        }
     })
     .await
     .context("model loading thread")??;
-    let listener = TcpListener::bind(args.listen).await.with_context(|| format!("binding --listen {}", args.listen))?;
+    let listener = TcpListener::bind(args.listen)
+        .await
+        .with_context(|| format!("binding --listen {}", args.listen))?;
     let metrics_listener = TcpListener::bind(args.metrics_listen)
         .await
         .with_context(|| format!("binding --metrics-listen {}", args.metrics_listen))?;
@@ -150,7 +163,14 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         history_length = policy.history_length(),
         "serving"
     );
-    run_server(Arc::new(policy), args.options(), listener, metrics_listener, shutdown_signal()).await
+    run_server(
+        Arc::new(policy),
+        args.options(),
+        listener,
+        metrics_listener,
+        shutdown_signal(),
+    )
+    .await
 }
 
 /// Resolves on SIGTERM or SIGINT (Ctrl-C).
@@ -225,26 +245,35 @@ pub async fn run_server_with(
         );
     }
     let store = EpisodeStore::new(opts.store.clone(), metrics.clone());
-    let engine = Engine::start(model, opts.engine.clone(), metrics.clone()).context("starting compute threads")?;
+    let engine = Engine::start(model, opts.engine.clone(), metrics.clone())
+        .context("starting compute threads")?;
     let service = PolicyServiceImpl::new(policy, store.clone(), engine, metrics.clone());
 
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_service_status("", ServingStatus::Serving).await;
-    health.set_serving::<PolicyServiceServer<PolicyServiceImpl>>().await;
+    health
+        .set_serving::<PolicyServiceServer<PolicyServiceImpl>>()
+        .await;
     let reflection = || {
         tonic_reflection::server::Builder::configure()
             .register_encoded_file_descriptor_set(crate::proto::FILE_DESCRIPTOR_SET)
             .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
     };
     let reflection_v1 = reflection().build_v1().context("building reflection v1")?;
-    let reflection_v1alpha = reflection().build_v1alpha().context("building reflection v1alpha")?;
+    let reflection_v1alpha = reflection()
+        .build_v1alpha()
+        .context("building reflection v1alpha")?;
     let policy_service = PolicyServiceServer::new(service.clone())
         .max_decoding_message_size(opts.max_message_bytes)
         .max_encoding_message_size(usize::MAX);
 
     let (stop_tx, stop_rx) = watch::channel(false);
     let sweeper = tokio::spawn(store.clone().run_sweeper(stop_rx.clone()));
-    let metrics_task = tokio::spawn(serve_metrics(metrics_listener, metrics.clone(), until_true(stop_rx.clone())));
+    let metrics_task = tokio::spawn(serve_metrics(
+        metrics_listener,
+        metrics.clone(),
+        until_true(stop_rx.clone()),
+    ));
 
     // Small request/response pairs: Nagle's algorithm would add tens of milliseconds.
     let incoming = TcpListenerStream::new(listener).map(|conn| {
@@ -256,7 +285,10 @@ pub async fn run_server_with(
         .add_service(health_service)
         .add_service(reflection_v1)
         .add_service(reflection_v1alpha)
-        .add_service(OversizeAsResourceExhausted::new(policy_service, metrics.clone()))
+        .add_service(OversizeAsResourceExhausted::new(
+            policy_service,
+            metrics.clone(),
+        ))
         .serve_with_incoming_shutdown(incoming, until_true(stop_rx));
     tokio::pin!(server);
     tokio::pin!(shutdown);
@@ -273,8 +305,12 @@ pub async fn run_server_with(
 
     tracing::info!(grace = ?opts.shutdown_grace, "draining: health NOT_SERVING, new calls UNAVAILABLE");
     let deadline = tokio::time::Instant::now() + opts.shutdown_grace;
-    health.set_service_status("", ServingStatus::NotServing).await;
-    health.set_not_serving::<PolicyServiceServer<PolicyServiceImpl>>().await;
+    health
+        .set_service_status("", ServingStatus::NotServing)
+        .await;
+    health
+        .set_not_serving::<PolicyServiceServer<PolicyServiceImpl>>()
+        .await;
     service.begin_drain();
     if !service.wait_idle(opts.shutdown_grace).await {
         tracing::warn!("calls still in flight at the end of the shutdown grace period");
@@ -309,7 +345,9 @@ mod tests {
         assert_eq!(parse_duration("5m").unwrap(), Duration::from_secs(300));
         assert_eq!(parse_duration("1.5h").unwrap(), Duration::from_secs(5400));
         assert_eq!(parse_duration("0").unwrap(), Duration::ZERO);
-        assert!(parse_duration("5 days").unwrap_err().contains("expected ms, s, m or h"));
+        assert!(parse_duration("5 days")
+            .unwrap_err()
+            .contains("expected ms, s, m or h"));
         assert!(parse_duration("abc").is_err());
         assert!(parse_duration("-1s").is_err());
     }
@@ -325,7 +363,14 @@ mod tests {
         let o = a.options();
         assert_eq!(o.store.max_episodes, 1024);
         assert_eq!(o.engine.queue_depth, 64);
-        let cli = Cli::try_parse_from(["hamlet", "--memory-mode", "single_frame", "--episode-ttl", "2m"]).unwrap();
+        let cli = Cli::try_parse_from([
+            "hamlet",
+            "--memory-mode",
+            "single_frame",
+            "--episode-ttl",
+            "2m",
+        ])
+        .unwrap();
         assert_eq!(cli.serve.memory_mode, Some(MemoryMode::SingleFrame));
         assert_eq!(cli.serve.episode_ttl, Duration::from_secs(120));
         assert!(Cli::try_parse_from(["hamlet", "--memory-mode", "bogus"]).is_err());

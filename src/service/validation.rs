@@ -37,26 +37,53 @@ pub enum ValidationError {
     #[error("observation.images[{camera:?}].encoding is {got}; expected RAW_RGB8, PNG or JPEG")]
     Encoding { camera: String, got: String },
     #[error("observation.images[{camera:?}] is {got_h}x{got_w} (height x width); expected {want_h}x{want_w}")]
-    ImageSize { camera: String, got_h: u32, got_w: u32, want_h: u32, want_w: u32 },
+    ImageSize {
+        camera: String,
+        got_h: u32,
+        got_w: u32,
+        want_h: u32,
+        want_w: u32,
+    },
     #[error("observation.images[{camera:?}].data has {got} bytes; expected {expected} ({h}x{w}x3 RGB8){hint}")]
-    RawLength { camera: String, got: usize, expected: usize, h: u32, w: u32, hint: String },
+    RawLength {
+        camera: String,
+        got: usize,
+        expected: usize,
+        h: u32,
+        w: u32,
+        hint: String,
+    },
     #[error("observation.images[{camera:?}] has {got}; expected 3 channels of 8 bits (RGB8)")]
     Channels { camera: String, got: String },
     #[error("observation.images[{camera:?}].data is not a valid {encoding}: {message}")]
-    Undecodable { camera: String, encoding: &'static str, message: String },
+    Undecodable {
+        camera: String,
+        encoding: &'static str,
+        message: String,
+    },
     #[error("observation.state.dtype is {got}; expected FLOAT32 (or FLOAT64)")]
     StateDtype { got: String },
     #[error("observation.state.shape is {got:?}; expected [{expected}]")]
     StateShape { got: Vec<i64>, expected: usize },
     #[error("observation.state.data has {got} bytes; expected {expected} ({dim} x {dtype})")]
-    StateLength { got: usize, expected: usize, dim: usize, dtype: &'static str },
-    #[error("observation.state[{index}] is {value:?}; expected a finite number (within float32 range)")]
+    StateLength {
+        got: usize,
+        expected: usize,
+        dim: usize,
+        dtype: &'static str,
+    },
+    #[error(
+        "observation.state[{index}] is {value:?}; expected a finite number (within float32 range)"
+    )]
     NonFinite { index: usize, value: f64 },
 }
 
 pub fn validate_episode_id(id: &str) -> Result<(), ValidationError> {
     if id.is_empty() || id.len() > MAX_EPISODE_ID_BYTES {
-        return Err(ValidationError::EpisodeIdLength { len: id.len(), max: MAX_EPISODE_ID_BYTES });
+        return Err(ValidationError::EpisodeIdLength {
+            len: id.len(),
+            max: MAX_EPISODE_ID_BYTES,
+        });
     }
     if let Some((at, _)) = id.char_indices().find(|(_, c)| c.is_control()) {
         return Err(ValidationError::EpisodeIdCharacters { at });
@@ -67,7 +94,10 @@ pub fn validate_episode_id(id: &str) -> Result<(), ValidationError> {
 /// Returns the instruction trimmed; the tokenizer then decides about its words.
 pub fn validate_instruction(instruction: &str) -> Result<&str, ValidationError> {
     if instruction.len() > MAX_INSTRUCTION_BYTES {
-        return Err(ValidationError::InstructionTooLong { len: instruction.len(), max: MAX_INSTRUCTION_BYTES });
+        return Err(ValidationError::InstructionTooLong {
+            len: instruction.len(),
+            max: MAX_INSTRUCTION_BYTES,
+        });
     }
     let trimmed = instruction.trim();
     if trimmed.is_empty() {
@@ -103,22 +133,41 @@ impl ObservationSpec {
         self.cameras.iter().map(|c| c.name.clone()).collect()
     }
 
-    pub fn decode(&self, observation: Option<&Observation>) -> Result<DecodedObservation, ValidationError> {
-        let obs = observation.ok_or(ValidationError::Missing { field: "observation" })?;
-        if let Some(name) = obs.images.keys().find(|k| !self.cameras.iter().any(|c| &c.name == *k)) {
-            return Err(ValidationError::UnexpectedCamera { name: name.clone(), expected: self.camera_names() });
+    pub fn decode(
+        &self,
+        observation: Option<&Observation>,
+    ) -> Result<DecodedObservation, ValidationError> {
+        let obs = observation.ok_or(ValidationError::Missing {
+            field: "observation",
+        })?;
+        if let Some(name) = obs
+            .images
+            .keys()
+            .find(|k| !self.cameras.iter().any(|c| &c.name == *k))
+        {
+            return Err(ValidationError::UnexpectedCamera {
+                name: name.clone(),
+                expected: self.camera_names(),
+            });
         }
         let mut images = Vec::with_capacity(self.cameras.len());
         for cam in &self.cameras {
-            let img = obs.images.get(&cam.name).ok_or_else(|| ValidationError::MissingCamera {
-                name: cam.name.clone(),
-                expected: self.camera_names(),
-            })?;
+            let img = obs
+                .images
+                .get(&cam.name)
+                .ok_or_else(|| ValidationError::MissingCamera {
+                    name: cam.name.clone(),
+                    expected: self.camera_names(),
+                })?;
             images.push(decode_image(cam, img)?);
         }
         let state = decode_state(obs.state.as_ref(), self.state_dim)?;
         let digest = digest(&images, &state);
-        Ok(DecodedObservation { images, state, digest })
+        Ok(DecodedObservation {
+            images,
+            state,
+            digest,
+        })
     }
 }
 
@@ -178,15 +227,26 @@ pub fn decode_image(cam: &CameraSpec, img: &Image) -> Result<Rgb8Image, Validati
                     hint,
                 });
             }
-            return Ok(Rgb8Image { height: cam.height, width: cam.width, data: img.data.clone() });
+            return Ok(Rgb8Image {
+                height: cam.height,
+                width: cam.width,
+                data: img.data.clone(),
+            });
         }
         Ok(ImageEncoding::Png) => ImageFormat::Png,
         Ok(ImageEncoding::Jpeg) => ImageFormat::Jpeg,
         Ok(ImageEncoding::Unspecified) | Err(_) => {
-            return Err(ValidationError::Encoding { camera: cam.name.clone(), got: encoding_name(img.encoding) })
+            return Err(ValidationError::Encoding {
+                camera: cam.name.clone(),
+                got: encoding_name(img.encoding),
+            })
         }
     };
-    let encoding = if format == ImageFormat::Png { "PNG" } else { "JPEG" };
+    let encoding = if format == ImageFormat::Png {
+        "PNG"
+    } else {
+        "JPEG"
+    };
     let undecodable = |e: image::ImageError| ValidationError::Undecodable {
         camera: cam.name.clone(),
         encoding,
@@ -215,33 +275,67 @@ pub fn decode_image(cam: &CameraSpec, img: &Image) -> Result<Rgb8Image, Validati
     }
     let color = decoder.color_type();
     if color != ColorType::Rgb8 {
-        return Err(ValidationError::Channels { camera: cam.name.clone(), got: describe_color(color) });
+        return Err(ValidationError::Channels {
+            camera: cam.name.clone(),
+            got: describe_color(color),
+        });
     }
-    let rgb = DynamicImage::from_decoder(decoder).map_err(undecodable)?.into_rgb8();
-    Ok(Rgb8Image { height: h, width: w, data: rgb.into_raw() })
+    let rgb = DynamicImage::from_decoder(decoder)
+        .map_err(undecodable)?
+        .into_rgb8();
+    Ok(Rgb8Image {
+        height: h,
+        width: w,
+        data: rgb.into_raw(),
+    })
 }
 
 fn describe_color(c: ColorType) -> String {
-    format!("{} channels of {} bits ({c:?})", c.channel_count(), c.bits_per_pixel() / c.channel_count() as u16)
+    format!(
+        "{} channels of {} bits ({c:?})",
+        c.channel_count(),
+        c.bits_per_pixel() / c.channel_count() as u16
+    )
 }
 
 pub fn decode_state(state: Option<&Tensor>, dim: usize) -> Result<Vec<f32>, ValidationError> {
-    let t = state.ok_or(ValidationError::Missing { field: "observation.state" })?;
+    let t = state.ok_or(ValidationError::Missing {
+        field: "observation.state",
+    })?;
     let dtype = DType::try_from(t.dtype);
     let (width, name) = match dtype {
         Ok(DType::Float32) => (4, "FLOAT32"),
         Ok(DType::Float64) => (8, "FLOAT64"),
-        Ok(other) => return Err(ValidationError::StateDtype { got: other.as_str_name().to_string() }),
-        Err(_) => return Err(ValidationError::StateDtype { got: format!("unknown value {}", t.dtype) }),
+        Ok(other) => {
+            return Err(ValidationError::StateDtype {
+                got: other.as_str_name().to_string(),
+            })
+        }
+        Err(_) => {
+            return Err(ValidationError::StateDtype {
+                got: format!("unknown value {}", t.dtype),
+            })
+        }
     };
     if t.shape.len() != 1 || t.shape[0] != dim as i64 {
-        return Err(ValidationError::StateShape { got: t.shape.clone(), expected: dim });
+        return Err(ValidationError::StateShape {
+            got: t.shape.clone(),
+            expected: dim,
+        });
     }
     if t.data.len() != dim * width {
-        return Err(ValidationError::StateLength { got: t.data.len(), expected: dim * width, dim, dtype: name });
+        return Err(ValidationError::StateLength {
+            got: t.data.len(),
+            expected: dim * width,
+            dim,
+            dtype: name,
+        });
     }
     let values: Vec<f64> = if width == 4 {
-        t.data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]) as f64).collect()
+        t.data
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]) as f64)
+            .collect()
     } else {
         t.data
             .chunks_exact(8)
@@ -266,7 +360,11 @@ pub fn actions_tensor(actions: &[f32], horizon: usize, dim: usize) -> Tensor {
     for v in actions {
         data.extend_from_slice(&v.to_le_bytes());
     }
-    Tensor { dtype: DType::Float32 as i32, shape: vec![horizon as i64, dim as i64], data }
+    Tensor {
+        dtype: DType::Float32 as i32,
+        shape: vec![horizon as i64, dim as i64],
+        data,
+    }
 }
 
 /// Builds the contract's FLOAT32 state tensor (for clients and tests).
@@ -284,29 +382,56 @@ mod tests {
     fn spec() -> ObservationSpec {
         ObservationSpec {
             cameras: vec![
-                CameraSpec { name: "table".into(), height: 4, width: 6 },
-                CameraSpec { name: "wrist".into(), height: 4, width: 6 },
+                CameraSpec {
+                    name: "table".into(),
+                    height: 4,
+                    width: 6,
+                },
+                CameraSpec {
+                    name: "wrist".into(),
+                    height: 4,
+                    width: 6,
+                },
             ],
             state_dim: 3,
         }
     }
 
     fn raw(h: u32, w: u32, fill: u8) -> Image {
-        Image { encoding: ImageEncoding::RawRgb8 as i32, height: h, width: w, data: vec![fill; (h * w * 3) as usize] }
+        Image {
+            encoding: ImageEncoding::RawRgb8 as i32,
+            height: h,
+            width: w,
+            data: vec![fill; (h * w * 3) as usize],
+        }
     }
 
     fn encoded(img: DynamicImage, format: ImageFormat, enc: ImageEncoding) -> Image {
         let mut buf = Cursor::new(Vec::new());
         img.write_to(&mut buf, format).unwrap();
-        Image { encoding: enc as i32, height: 0, width: 0, data: buf.into_inner() }
+        Image {
+            encoding: enc as i32,
+            height: 0,
+            width: 0,
+            data: buf.into_inner(),
+        }
     }
 
     fn obs(images: Vec<(&str, Image)>, state: Option<Tensor>) -> Observation {
-        Observation { images: images.into_iter().map(|(k, v)| (k.to_string(), v)).collect::<HashMap<_, _>>(), state }
+        Observation {
+            images: images
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect::<HashMap<_, _>>(),
+            state,
+        }
     }
 
     fn good() -> Observation {
-        obs(vec![("table", raw(4, 6, 1)), ("wrist", raw(4, 6, 2))], Some(state_tensor(&[0.1, 0.2, 0.3])))
+        obs(
+            vec![("table", raw(4, 6, 1)), ("wrist", raw(4, 6, 2))],
+            Some(state_tensor(&[0.1, 0.2, 0.3])),
+        )
     }
 
     #[test]
@@ -323,7 +448,14 @@ mod tests {
         let raw_obs = good();
         let mut png_obs = good();
         let pixels = image::RgbImage::from_raw(6, 4, vec![1; 72]).unwrap();
-        png_obs.images.insert("table".into(), encoded(DynamicImage::ImageRgb8(pixels), ImageFormat::Png, ImageEncoding::Png));
+        png_obs.images.insert(
+            "table".into(),
+            encoded(
+                DynamicImage::ImageRgb8(pixels),
+                ImageFormat::Png,
+                ImageEncoding::Png,
+            ),
+        );
         let a = spec().decode(Some(&raw_obs)).unwrap();
         let b = spec().decode(Some(&png_obs)).unwrap();
         assert_eq!(a.digest, b.digest);
@@ -336,7 +468,14 @@ mod tests {
     fn jpeg_decodes() {
         let mut o = good();
         let pixels = image::RgbImage::from_raw(6, 4, vec![128; 72]).unwrap();
-        o.images.insert("wrist".into(), encoded(DynamicImage::ImageRgb8(pixels), ImageFormat::Jpeg, ImageEncoding::Jpeg));
+        o.images.insert(
+            "wrist".into(),
+            encoded(
+                DynamicImage::ImageRgb8(pixels),
+                ImageFormat::Jpeg,
+                ImageEncoding::Jpeg,
+            ),
+        );
         let d = spec().decode(Some(&o)).unwrap();
         assert_eq!(d.images[1].data.len(), 72);
     }
@@ -350,38 +489,83 @@ mod tests {
         let mut o = good();
         o.images.remove("wrist");
         let e = err(&o);
-        assert!(e.contains("no camera \"wrist\"") && e.contains("[\"table\", \"wrist\"]"), "{e}");
+        assert!(
+            e.contains("no camera \"wrist\"") && e.contains("[\"table\", \"wrist\"]"),
+            "{e}"
+        );
         let mut o = good();
         o.images.insert("head".into(), raw(4, 6, 0));
         assert!(err(&o).contains("unknown camera \"head\""));
-        assert!(spec().decode(None).unwrap_err().to_string().contains("observation is required"));
+        assert!(spec()
+            .decode(None)
+            .unwrap_err()
+            .to_string()
+            .contains("observation is required"));
     }
 
     #[test]
     fn image_errors_name_camera_and_expected_value() {
         let mut o = good();
         o.images.insert("table".into(), raw(5, 6, 0));
-        assert!(err(&o).contains("observation.images[\"table\"] is 5x6 (height x width); expected 4x6"), "{}", err(&o));
+        assert!(
+            err(&o).contains("observation.images[\"table\"] is 5x6 (height x width); expected 4x6"),
+            "{}",
+            err(&o)
+        );
         let mut o = good();
         let mut bad = raw(4, 6, 0);
         bad.data = vec![0; 4 * 6 * 4];
         o.images.insert("table".into(), bad);
-        assert!(err(&o).contains("expected 72") && err(&o).contains("alpha"), "{}", err(&o));
+        assert!(
+            err(&o).contains("expected 72") && err(&o).contains("alpha"),
+            "{}",
+            err(&o)
+        );
         let mut o = good();
         let mut bad = raw(4, 6, 0);
         bad.encoding = 0;
         o.images.insert("table".into(), bad);
-        assert!(err(&o).contains("IMAGE_ENCODING_UNSPECIFIED; expected RAW_RGB8, PNG or JPEG"), "{}", err(&o));
+        assert!(
+            err(&o).contains("IMAGE_ENCODING_UNSPECIFIED; expected RAW_RGB8, PNG or JPEG"),
+            "{}",
+            err(&o)
+        );
         let mut o = good();
-        o.images.insert("table".into(), Image { encoding: ImageEncoding::Png as i32, height: 4, width: 6, data: vec![1, 2, 3] });
+        o.images.insert(
+            "table".into(),
+            Image {
+                encoding: ImageEncoding::Png as i32,
+                height: 4,
+                width: 6,
+                data: vec![1, 2, 3],
+            },
+        );
         assert!(err(&o).contains("is not a valid PNG"), "{}", err(&o));
         let mut o = good();
         let rgba = image::RgbaImage::from_raw(6, 4, vec![9; 96]).unwrap();
-        o.images.insert("table".into(), encoded(DynamicImage::ImageRgba8(rgba), ImageFormat::Png, ImageEncoding::Png));
-        assert!(err(&o).contains("4 channels") && err(&o).contains("expected 3 channels"), "{}", err(&o));
+        o.images.insert(
+            "table".into(),
+            encoded(
+                DynamicImage::ImageRgba8(rgba),
+                ImageFormat::Png,
+                ImageEncoding::Png,
+            ),
+        );
+        assert!(
+            err(&o).contains("4 channels") && err(&o).contains("expected 3 channels"),
+            "{}",
+            err(&o)
+        );
         let mut o = good();
         let big = image::RgbImage::from_raw(12, 4, vec![9; 144]).unwrap();
-        o.images.insert("table".into(), encoded(DynamicImage::ImageRgb8(big), ImageFormat::Png, ImageEncoding::Png));
+        o.images.insert(
+            "table".into(),
+            encoded(
+                DynamicImage::ImageRgb8(big),
+                ImageFormat::Png,
+                ImageEncoding::Png,
+            ),
+        );
         assert!(err(&o).contains("4x12"), "{}", err(&o));
     }
 
@@ -400,16 +584,25 @@ mod tests {
         let mut t = state_tensor(&[1.0, 2.0, 3.0]);
         t.data.pop();
         assert!(set(Some(t)).contains("has 11 bytes; expected 12"));
-        assert!(set(Some(state_tensor(&[1.0, f32::NAN, 3.0]))).contains("observation.state[1] is NaN"));
-        assert!(set(Some(state_tensor(&[1.0, 2.0, f32::INFINITY]))).contains("observation.state[2] is inf"));
+        assert!(
+            set(Some(state_tensor(&[1.0, f32::NAN, 3.0]))).contains("observation.state[1] is NaN")
+        );
+        assert!(set(Some(state_tensor(&[1.0, 2.0, f32::INFINITY])))
+            .contains("observation.state[2] is inf"));
         let f64s = Tensor {
             dtype: DType::Float64 as i32,
             shape: vec![3],
-            data: [1.0f64, 2.0, 1e300].iter().flat_map(|v| v.to_le_bytes()).collect(),
+            data: [1.0f64, 2.0, 1e300]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect(),
         };
         assert!(set(Some(f64s.clone())).contains("observation.state[2] is 1e300"));
         let mut ok = f64s;
-        ok.data = [1.0f64, 2.0, 3.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        ok.data = [1.0f64, 2.0, 3.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         let mut o = good();
         o.state = Some(ok);
         assert_eq!(spec().decode(Some(&o)).unwrap().state, vec![1.0, 2.0, 3.0]);
@@ -418,11 +611,20 @@ mod tests {
     #[test]
     fn ids_and_instructions() {
         assert!(validate_episode_id("ep-1").is_ok());
-        assert!(validate_episode_id("").unwrap_err().to_string().contains("expected 1 to 128 bytes"));
+        assert!(validate_episode_id("")
+            .unwrap_err()
+            .to_string()
+            .contains("expected 1 to 128 bytes"));
         assert!(validate_episode_id(&"x".repeat(129)).is_err());
-        assert!(validate_episode_id("a\nb").unwrap_err().to_string().contains("byte 1"));
+        assert!(validate_episode_id("a\nb")
+            .unwrap_err()
+            .to_string()
+            .contains("byte 1"));
         assert_eq!(validate_instruction("  pick  ").unwrap(), "pick");
-        assert!(validate_instruction("   ").unwrap_err().to_string().contains("instruction is empty"));
+        assert!(validate_instruction("   ")
+            .unwrap_err()
+            .to_string()
+            .contains("instruction is empty"));
         assert!(validate_instruction(&"a".repeat(5000)).is_err());
     }
 }

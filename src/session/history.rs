@@ -23,7 +23,11 @@ pub struct EpisodeMemory {
 impl EpisodeMemory {
     pub fn new(capacity: usize) -> Self {
         let capacity = capacity.max(1);
-        EpisodeMemory { capacity, entries: VecDeque::with_capacity(capacity), pushes: 0 }
+        EpisodeMemory {
+            capacity,
+            entries: VecDeque::with_capacity(capacity),
+            pushes: 0,
+        }
     }
 
     pub fn capacity(&self) -> usize {
@@ -54,7 +58,8 @@ impl EpisodeMemory {
     /// Appends `entry`, dropping the oldest; the first push fills the whole window with it.
     pub fn push(&mut self, entry: Tensor) {
         if self.entries.is_empty() {
-            self.entries.extend(std::iter::repeat_n(entry, self.capacity));
+            self.entries
+                .extend(std::iter::repeat_n(entry, self.capacity));
         } else {
             self.entries.pop_front();
             self.entries.push_back(entry);
@@ -69,7 +74,10 @@ impl EpisodeMemory {
 
     /// Bytes held by the window's tensors (what the `hamlet_episode_memory_bytes` gauge sums).
     pub fn bytes(&self) -> usize {
-        self.entries.iter().map(|t| t.elem_count() * t.dtype().size_in_bytes()).sum()
+        self.entries
+            .iter()
+            .map(|t| t.elem_count() * t.dtype().size_in_bytes())
+            .sum()
     }
 
     /// Entries concatenated along dimension 0, oldest first.
@@ -92,7 +100,9 @@ mod tests {
     }
 
     fn firsts(m: &EpisodeMemory) -> Vec<f32> {
-        m.entries().map(|t| t.flatten_all().unwrap().to_vec1::<f32>().unwrap()[0]).collect()
+        m.entries()
+            .map(|t| t.flatten_all().unwrap().to_vec1::<f32>().unwrap()[0])
+            .collect()
     }
 
     #[test]
@@ -120,12 +130,20 @@ mod tests {
     #[test]
     fn window_with_does_not_mutate() {
         let mut m = EpisodeMemory::new(3);
-        let w: Vec<f32> = m.window_with(&entry(5.0)).iter().map(|t| t.to_vec2::<f32>().unwrap()[0][0]).collect();
+        let w: Vec<f32> = m
+            .window_with(&entry(5.0))
+            .iter()
+            .map(|t| t.to_vec2::<f32>().unwrap()[0][0])
+            .collect();
         assert_eq!(w, vec![5.0; 3]);
         assert!(m.is_empty());
         m.push(entry(1.0));
         m.push(entry(2.0));
-        let w: Vec<f32> = m.window_with(&entry(9.0)).iter().map(|t| t.to_vec2::<f32>().unwrap()[0][0]).collect();
+        let w: Vec<f32> = m
+            .window_with(&entry(9.0))
+            .iter()
+            .map(|t| t.to_vec2::<f32>().unwrap()[0][0])
+            .collect();
         assert_eq!(w, vec![1.0, 2.0, 9.0]);
         assert_eq!(firsts(&m), vec![1.0, 1.0, 2.0]);
     }

@@ -38,7 +38,11 @@ pub struct StoreConfig {
 
 impl Default for StoreConfig {
     fn default() -> Self {
-        StoreConfig { max_episodes: 1024, ttl: Duration::from_secs(300), remembered_ids: 16_384 }
+        StoreConfig {
+            max_episodes: 1024,
+            ttl: Duration::from_secs(300),
+            remembered_ids: 16_384,
+        }
     }
 }
 
@@ -76,9 +80,18 @@ pub enum StoreError {
     #[error("session capacity of {max} episodes reached and every episode has a step in flight; retry later")]
     AtCapacity { max: usize },
     #[error("step {step} of episode {id:?} was already answered for a different observation; expected step {expected} (or a retry of step {step} with the same observation)")]
-    StepConflict { id: String, step: u64, expected: u64 },
+    StepConflict {
+        id: String,
+        step: u64,
+        expected: u64,
+    },
     #[error("step {got} of episode {id:?} is out of order; expected step {expected}{retry}")]
-    StepOutOfOrder { id: String, got: u64, expected: u64, retry: String },
+    StepOutOfOrder {
+        id: String,
+        got: u64,
+        expected: u64,
+        retry: String,
+    },
 }
 
 /// The last answered step, kept to replay it byte for byte.
@@ -168,7 +181,11 @@ impl StepTicket {
 
     /// Stores the advanced memory and the answer; fails if the episode was ended or removed
     /// while the step was computed (then the answer is not given to the client either).
-    pub fn commit(mut self, memory: EpisodeMemory, response: ActResponse) -> Result<(), StoreError> {
+    pub fn commit(
+        mut self,
+        memory: EpisodeMemory,
+        response: ActResponse,
+    ) -> Result<(), StoreError> {
         let now = Instant::now();
         let result = match self.inner.episodes.get_mut(&self.id) {
             Some(mut ep) if ep.generation == self.generation => {
@@ -177,7 +194,11 @@ impl StepTicket {
                 ep.memory = memory;
                 ep.next_step = self.step + 1;
                 ep.answered += 1;
-                ep.last = Some(LastAnswer { step: self.step, digest: self.digest, response });
+                ep.last = Some(LastAnswer {
+                    step: self.step,
+                    digest: self.digest,
+                    response,
+                });
                 ep.in_flight = None;
                 ep.last_used = now;
                 Ok(())
@@ -222,7 +243,9 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 
 impl Inner {
     fn expired(&self, ep: &Episode, now: Instant) -> bool {
-        !self.cfg.ttl.is_zero() && ep.in_flight.is_none() && now.duration_since(ep.last_used) >= self.cfg.ttl
+        !self.cfg.ttl.is_zero()
+            && ep.in_flight.is_none()
+            && now.duration_since(ep.last_used) >= self.cfg.ttl
     }
 
     fn not_found(&self, id: &str) -> StoreError {
@@ -231,15 +254,23 @@ impl Inner {
         match reason {
             None => StoreError::Unknown { id },
             Some(EndReason::Ended) => StoreError::Ended { id },
-            Some(EndReason::Expired) => StoreError::Expired { id, ttl_secs: self.cfg.ttl.as_secs_f64() },
-            Some(EndReason::Evicted) => StoreError::Evicted { id, max: self.cfg.max_episodes },
+            Some(EndReason::Expired) => StoreError::Expired {
+                id,
+                ttl_secs: self.cfg.ttl.as_secs_f64(),
+            },
+            Some(EndReason::Evicted) => StoreError::Evicted {
+                id,
+                max: self.cfg.max_episodes,
+            },
         }
     }
 
     /// Bookkeeping for an episode that has just left the map. Must not be called while a
     /// reference into the map is held (it reads the map's length).
     fn removed(&self, id: &str, ep: &Episode, reason: EndReason) {
-        self.metrics.episode_memory_bytes.sub(ep.memory.bytes() as i64);
+        self.metrics
+            .episode_memory_bytes
+            .sub(ep.memory.bytes() as i64);
         self.metrics.count_ended(reason.as_str());
         self.metrics.episodes_active.set(self.episodes.len() as i64);
         let mut recent = lock(&self.recent);
@@ -259,7 +290,9 @@ impl Inner {
     /// Removes `id` if it is (still) the given generation, idle and past its TTL.
     fn expire_one(&self, id: &str, generation: u64) -> bool {
         let now = Instant::now();
-        match self.episodes.remove_if(id, |_, ep| ep.generation == generation && self.expired(ep, now)) {
+        match self.episodes.remove_if(id, |_, ep| {
+            ep.generation == generation && self.expired(ep, now)
+        }) {
             Some((id, ep)) => {
                 self.removed(&id, &ep, EndReason::Expired);
                 true
@@ -297,10 +330,18 @@ impl EpisodeStore {
     }
 
     /// Opens an episode. Returns the id of an episode evicted to make room, if any.
-    pub fn start(&self, id: &str, tokens: Vec<u32>, memory: EpisodeMemory) -> Result<Option<String>, StoreError> {
+    pub fn start(
+        &self,
+        id: &str,
+        tokens: Vec<u32>,
+        memory: EpisodeMemory,
+    ) -> Result<Option<String>, StoreError> {
         let inner = &self.inner;
         let _serial = lock(&inner.start_lock);
-        let existing = inner.episodes.get(id).map(|ep| (ep.generation, inner.expired(&ep, Instant::now())));
+        let existing = inner
+            .episodes
+            .get(id)
+            .map(|ep| (ep.generation, inner.expired(&ep, Instant::now())));
         match existing {
             Some((generation, true)) => {
                 inner.expire_one(id, generation);
@@ -321,18 +362,25 @@ impl EpisodeStore {
                 .min_by_key(|e| e.last_used)
                 .map(|e| (e.key().clone(), e.generation));
             let Some((victim, generation)) = victim else {
-                return Err(StoreError::AtCapacity { max: inner.cfg.max_episodes });
+                return Err(StoreError::AtCapacity {
+                    max: inner.cfg.max_episodes,
+                });
             };
-            if let Some((vid, ep)) =
-                inner.episodes.remove_if(&victim, |_, ep| ep.generation == generation && ep.in_flight.is_none())
-            {
+            if let Some((vid, ep)) = inner.episodes.remove_if(&victim, |_, ep| {
+                ep.generation == generation && ep.in_flight.is_none()
+            }) {
                 inner.removed(&vid, &ep, EndReason::Evicted);
                 tracing::info!(episode_id = %vid, "evicted least-recently-used episode at capacity");
                 evicted = Some(vid);
             }
         }
-        let generation = inner.next_generation.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        inner.metrics.episode_memory_bytes.add(memory.bytes() as i64);
+        let generation = inner
+            .next_generation
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        inner
+            .metrics
+            .episode_memory_bytes
+            .add(memory.bytes() as i64);
         inner.episodes.insert(
             id.to_string(),
             Episode {
@@ -347,12 +395,20 @@ impl EpisodeStore {
             },
         );
         lock(&inner.recent).map.remove(id);
-        inner.metrics.episodes_active.set(inner.episodes.len() as i64);
+        inner
+            .metrics
+            .episodes_active
+            .set(inner.episodes.len() as i64);
         Ok(evicted)
     }
 
     /// Decides what an Act call for (`id`, `step`) with an observation of `digest` does.
-    pub fn begin_step(&self, id: &str, step: u64, digest: ObservationDigest) -> Result<Begin, StoreError> {
+    pub fn begin_step(
+        &self,
+        id: &str,
+        step: u64,
+        digest: ObservationDigest,
+    ) -> Result<Begin, StoreError> {
         let inner = &self.inner;
         let now = Instant::now();
         let stale = {
@@ -388,14 +444,23 @@ impl EpisodeStore {
                             response.replayed = true;
                             return Ok(Begin::Replay(response));
                         }
-                        return Err(StoreError::StepConflict { id: id.to_string(), step, expected: ep.next_step });
+                        return Err(StoreError::StepConflict {
+                            id: id.to_string(),
+                            step,
+                            expected: ep.next_step,
+                        });
                     }
                 }
                 let retry = match &ep.last {
                     Some(last) => format!(" (or {} to retry the last answered step)", last.step),
                     None => String::new(),
                 };
-                return Err(StoreError::StepOutOfOrder { id: id.to_string(), got: step, expected: ep.next_step, retry });
+                return Err(StoreError::StepOutOfOrder {
+                    id: id.to_string(),
+                    got: step,
+                    expected: ep.next_step,
+                    retry,
+                });
             }
         };
         if let Some(generation) = stale {
@@ -408,14 +473,20 @@ impl EpisodeStore {
     pub fn end(&self, id: &str) -> Result<u64, StoreError> {
         let inner = &self.inner;
         let now = Instant::now();
-        let stale = inner.episodes.get(id).map(|ep| (ep.generation, inner.expired(&ep, now)));
+        let stale = inner
+            .episodes
+            .get(id)
+            .map(|ep| (ep.generation, inner.expired(&ep, now)));
         match stale {
             None => Err(inner.not_found(id)),
             Some((generation, true)) => {
                 inner.expire_one(id, generation);
                 Err(inner.not_found(id))
             }
-            Some((generation, false)) => match inner.episodes.remove_if(id, |_, ep| ep.generation == generation) {
+            Some((generation, false)) => match inner
+                .episodes
+                .remove_if(id, |_, ep| ep.generation == generation)
+            {
                 Some((id, ep)) => {
                     inner.removed(&id, &ep, EndReason::Ended);
                     Ok(ep.answered)
@@ -438,7 +509,10 @@ impl EpisodeStore {
             .filter(|e| inner.expired(e.value(), now))
             .map(|e| (e.key().clone(), e.generation))
             .collect();
-        stale.into_iter().filter(|(id, generation)| inner.expire_one(id, *generation)).count()
+        stale
+            .into_iter()
+            .filter(|(id, generation)| inner.expire_one(id, *generation))
+            .count()
     }
 
     /// Sweeps expired episodes every quarter TTL (between 10 ms and 5 s) until `shutdown` fires.
@@ -446,7 +520,8 @@ impl EpisodeStore {
         if self.inner.cfg.ttl.is_zero() {
             return;
         }
-        let period = (self.inner.cfg.ttl / 4).clamp(Duration::from_millis(10), Duration::from_secs(5));
+        let period =
+            (self.inner.cfg.ttl / 4).clamp(Duration::from_millis(10), Duration::from_secs(5));
         let mut tick = tokio::time::interval(period);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
@@ -471,7 +546,11 @@ mod tests {
 
     fn store(max: usize, ttl_ms: u64) -> (EpisodeStore, Arc<Metrics>) {
         let m = Arc::new(Metrics::new(&test_info()).unwrap());
-        let cfg = StoreConfig { max_episodes: max, ttl: Duration::from_millis(ttl_ms), remembered_ids: 4 };
+        let cfg = StoreConfig {
+            max_episodes: max,
+            ttl: Duration::from_millis(ttl_ms),
+            remembered_ids: 4,
+        };
         (EpisodeStore::new(cfg, m.clone()), m)
     }
 
@@ -479,7 +558,11 @@ mod tests {
     const D2: ObservationDigest = ObservationDigest(3, 4);
 
     fn resp(step: u64) -> ActResponse {
-        ActResponse { episode_id: "e".into(), step, ..Default::default() }
+        ActResponse {
+            episode_id: "e".into(),
+            step,
+            ..Default::default()
+        }
     }
 
     fn compute(s: &EpisodeStore, id: &str, step: u64, d: ObservationDigest) -> StepTicket {
@@ -499,7 +582,10 @@ mod tests {
     fn steps_replays_conflicts_and_gaps() {
         let (s, m) = store(4, 0);
         s.start("e", vec![1, 2], EpisodeMemory::new(2)).unwrap();
-        assert!(matches!(s.begin_step("e", 1, D), Err(StoreError::StepOutOfOrder { expected: 0, .. })));
+        assert!(matches!(
+            s.begin_step("e", 1, D),
+            Err(StoreError::StepOutOfOrder { expected: 0, .. })
+        ));
         let (t, mem) = advanced(compute(&s, "e", 0, D));
         assert_eq!(t.tokens(), &[1, 2]);
         t.commit(mem, resp(0)).unwrap();
@@ -511,13 +597,19 @@ mod tests {
         let e = s.begin_step("e", 0, D2).err().unwrap();
         assert!(e.to_string().contains("expected step 1"), "{e}");
         let e = s.begin_step("e", 5, D).err().unwrap();
-        assert!(e.to_string().contains("expected step 1 (or 0 to retry"), "{e}");
+        assert!(
+            e.to_string().contains("expected step 1 (or 0 to retry"),
+            "{e}"
+        );
         let (t, mem) = advanced(compute(&s, "e", 1, D));
         t.commit(mem, resp(1)).unwrap();
         assert_eq!(s.end("e").unwrap(), 2);
         assert_eq!(m.episode_memory_bytes.get(), 0);
         assert!(matches!(s.end("e"), Err(StoreError::Ended { .. })));
-        assert!(matches!(s.begin_step("x", 0, D), Err(StoreError::Unknown { .. })));
+        assert!(matches!(
+            s.begin_step("x", 0, D),
+            Err(StoreError::Unknown { .. })
+        ));
     }
 
     #[test]
@@ -525,7 +617,9 @@ mod tests {
         let (s, _) = store(4, 0);
         s.start("e", vec![], EpisodeMemory::new(2)).unwrap();
         let t = compute(&s, "e", 0, D);
-        let Ok(Begin::Wait(rx)) = s.begin_step("e", 0, D) else { panic!("expected wait") };
+        let Ok(Begin::Wait(rx)) = s.begin_step("e", 0, D) else {
+            panic!("expected wait")
+        };
         drop(t);
         assert!(rx.has_changed().is_err(), "waiter must see the ticket go");
         // Not committed: step 0 is still the next step, memory untouched.
@@ -537,7 +631,10 @@ mod tests {
     fn already_exists_then_reuse_after_end() {
         let (s, _) = store(4, 0);
         s.start("e", vec![], EpisodeMemory::new(1)).unwrap();
-        assert!(matches!(s.start("e", vec![], EpisodeMemory::new(1)), Err(StoreError::AlreadyExists { .. })));
+        assert!(matches!(
+            s.start("e", vec![], EpisodeMemory::new(1)),
+            Err(StoreError::AlreadyExists { .. })
+        ));
         s.end("e").unwrap();
         s.start("e", vec![], EpisodeMemory::new(1)).unwrap();
         assert!(matches!(s.begin_step("e", 0, D), Ok(Begin::Compute(_))));
@@ -553,12 +650,23 @@ mod tests {
         // Touch "a": "b" becomes the least recently used.
         let t = compute(&s, "a", 0, D);
         drop(t);
-        assert_eq!(s.start("c", vec![], EpisodeMemory::new(1)).unwrap().as_deref(), Some("b"));
-        assert!(matches!(s.begin_step("b", 0, D), Err(StoreError::Evicted { max: 2, .. })));
+        assert_eq!(
+            s.start("c", vec![], EpisodeMemory::new(1))
+                .unwrap()
+                .as_deref(),
+            Some("b")
+        );
+        assert!(matches!(
+            s.begin_step("b", 0, D),
+            Err(StoreError::Evicted { max: 2, .. })
+        ));
         // Both live episodes busy: no room.
         let _ta = compute(&s, "a", 0, D);
         let _tc = compute(&s, "c", 0, D);
-        assert!(matches!(s.start("d", vec![], EpisodeMemory::new(1)), Err(StoreError::AtCapacity { max: 2 })));
+        assert!(matches!(
+            s.start("d", vec![], EpisodeMemory::new(1)),
+            Err(StoreError::AtCapacity { max: 2 })
+        ));
         assert_eq!(m.episodes_ended.with_label_values(&["evicted"]).get(), 1);
         assert_eq!(m.episodes_active.get(), 2);
     }
@@ -582,7 +690,8 @@ mod tests {
     fn remembered_ids_are_bounded() {
         let (s, _) = store(100, 0);
         for i in 0..10 {
-            s.start(&format!("e{i}"), vec![], EpisodeMemory::new(1)).unwrap();
+            s.start(&format!("e{i}"), vec![], EpisodeMemory::new(1))
+                .unwrap();
             s.end(&format!("e{i}")).unwrap();
         }
         assert!(matches!(s.end("e9"), Err(StoreError::Ended { .. })));

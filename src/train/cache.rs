@@ -35,7 +35,12 @@ impl<V: Clone> Default for FrameCache<V> {
 
 impl<V: Clone> FrameCache<V> {
     pub fn new(chunk: usize) -> Self {
-        FrameCache { values: HashMap::new(), chunk: chunk.max(1), computed_frames: 0, compute_seconds: 0.0 }
+        FrameCache {
+            values: HashMap::new(),
+            chunk: chunk.max(1),
+            computed_frames: 0,
+            compute_seconds: 0.0,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -77,7 +82,10 @@ impl<V: Clone> FrameCache<V> {
         let missing: BTreeSet<FrameRef> = frames
             .iter()
             .filter(|f| !self.values.contains_key(f))
-            .map(|&f| FrameRef { frame: f.frame / self.chunk * self.chunk, ..f })
+            .map(|&f| FrameRef {
+                frame: f.frame / self.chunk * self.chunk,
+                ..f
+            })
             .collect();
         for start in missing {
             let chunk = self.chunk_of(start, episode_len(start));
@@ -98,7 +106,12 @@ impl<V: Clone> FrameCache<V> {
         }
         frames
             .iter()
-            .map(|f| self.values.get(f).cloned().ok_or_else(|| E::from(format!("frame cache: {f:?} was not computed"))))
+            .map(|f| {
+                self.values
+                    .get(f)
+                    .cloned()
+                    .ok_or_else(|| E::from(format!("frame cache: {f:?} was not computed")))
+            })
             .collect()
     }
 }
@@ -108,7 +121,11 @@ mod tests {
     use super::*;
 
     fn f(episode: usize, frame: usize) -> FrameRef {
-        FrameRef { dataset: 0, episode, frame }
+        FrameRef {
+            dataset: 0,
+            episode,
+            frame,
+        }
     }
 
     #[test]
@@ -118,12 +135,21 @@ mod tests {
             let mut calls: Vec<Vec<usize>> = Vec::new();
             for req in requests {
                 let got = cache
-                    .get_or_compute(req, |_| 10, |chunk| -> Result<Vec<usize>, String> {
-                        calls.push(chunk.iter().map(|c| c.frame).collect());
-                        Ok(chunk.iter().map(|c| c.frame * 100 + c.episode).collect())
-                    })
+                    .get_or_compute(
+                        req,
+                        |_| 10,
+                        |chunk| -> Result<Vec<usize>, String> {
+                            calls.push(chunk.iter().map(|c| c.frame).collect());
+                            Ok(chunk.iter().map(|c| c.frame * 100 + c.episode).collect())
+                        },
+                    )
                     .unwrap();
-                assert_eq!(got, req.iter().map(|c| c.frame * 100 + c.episode).collect::<Vec<_>>());
+                assert_eq!(
+                    got,
+                    req.iter()
+                        .map(|c| c.frame * 100 + c.episode)
+                        .collect::<Vec<_>>()
+                );
             }
             (calls, cache.computed_frames())
         };
@@ -139,7 +165,13 @@ mod tests {
     #[test]
     fn a_short_answer_is_an_error() {
         let mut cache: FrameCache<u8> = FrameCache::new(4);
-        let err = cache.get_or_compute(&[f(1, 0)], |_| 3, |_| -> Result<Vec<u8>, String> { Ok(vec![1]) }).unwrap_err();
+        let err = cache
+            .get_or_compute(
+                &[f(1, 0)],
+                |_| 3,
+                |_| -> Result<Vec<u8>, String> { Ok(vec![1]) },
+            )
+            .unwrap_err();
         assert!(err.contains("3 frames returned 1"), "{err}");
     }
 }

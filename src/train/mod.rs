@@ -27,10 +27,10 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::data::{DataError, FrameRef, LeRobotDataset, MultiDataset, SampleConfig};
+use crate::model::action_head::MomentProjector;
 use crate::model::checkpoint::{init_tensors, Checkpoint, CheckpointError};
 use crate::model::config::{MemoryMode, PolicyConfig};
 use crate::model::memory::MemoryModule;
-use crate::model::action_head::MomentProjector;
 use crate::model::tokenizer::TokenizerError;
 
 use optim::{clip_scale, AdamW, AdamWConfig, LrSchedule, OptimError};
@@ -101,9 +101,15 @@ pub enum TrainError {
     #[error(transparent)]
     Optim(#[from] OptimError),
     #[error("{path}: {source}")]
-    Tokenizer { path: PathBuf, source: TokenizerError },
+    Tokenizer {
+        path: PathBuf,
+        source: TokenizerError,
+    },
     #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{}: {message}", path.display())]
     State { path: PathBuf, message: String },
     #[error("{0}")]
@@ -121,7 +127,12 @@ impl From<String> for TrainError {
 #[derive(Debug, Clone, clap::Args)]
 pub struct TrainArgs {
     /// LeRobot v2.1 dataset directories, comma-separated (one task each, or more).
-    #[arg(long, env = "HAMLET_TRAIN_DATA", value_delimiter = ',', required = true)]
+    #[arg(
+        long,
+        env = "HAMLET_TRAIN_DATA",
+        value_delimiter = ',',
+        required = true
+    )]
     pub data: Vec<PathBuf>,
     /// Output checkpoint directory; also holds trainer_state.json and optimizer.safetensors.
     #[arg(long, env = "HAMLET_TRAIN_OUT")]
@@ -240,8 +251,14 @@ pub struct TrainerState {
 impl TrainerState {
     pub fn load(dir: &Path) -> Result<Self, TrainError> {
         let path = dir.join(TRAINER_STATE_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io { path: path.clone(), source })?;
-        serde_json::from_str(&text).map_err(|e| TrainError::State { path, message: format!("not a trainer state: {e}") })
+        let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|e| TrainError::State {
+            path,
+            message: format!("not a trainer state: {e}"),
+        })
     }
 }
 
@@ -278,14 +295,22 @@ pub struct TrainReport {
 
 impl TrainReport {
     pub fn steps_per_second(&self) -> f64 {
-        if self.seconds > 0.0 { self.steps_this_run as f64 / self.seconds } else { 0.0 }
+        if self.seconds > 0.0 {
+            self.steps_this_run as f64 / self.seconds
+        } else {
+            0.0
+        }
     }
 
     /// Steps per second leaving out the time spent filling the cache: the rate once every
     /// frame is cached.
     pub fn steady_steps_per_second(&self) -> f64 {
         let busy = self.seconds - self.cache_seconds;
-        if busy > 0.0 { self.steps_this_run as f64 / busy } else { 0.0 }
+        if busy > 0.0 {
+            self.steps_this_run as f64 / busy
+        } else {
+            0.0
+        }
     }
 
     pub fn summary(&self) -> String {
@@ -339,7 +364,11 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     let saved = out.join(TRAINER_STATE_FILE);
     let resuming = args.resume && saved.exists();
     if args.resume && !resuming {
-        tracing::info!("--resume: no {} in {}; starting a new run", TRAINER_STATE_FILE, out.display());
+        tracing::info!(
+            "--resume: no {} in {}; starting a new run",
+            TRAINER_STATE_FILE,
+            out.display()
+        );
     }
     if !args.resume && saved.exists() {
         return Err(TrainError::State {
@@ -348,19 +377,42 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         });
     }
 
-    let datasets: Vec<LeRobotDataset> = args.data.iter().map(LeRobotDataset::open).collect::<Result<_, _>>()?;
+    let datasets: Vec<LeRobotDataset> = args
+        .data
+        .iter()
+        .map(LeRobotDataset::open)
+        .collect::<Result<_, _>>()?;
     let (state, ckpt) = if resuming {
         let state = TrainerState::load(out)?;
         check_resume(stage, args, &state.run, &saved)?;
         (state, Checkpoint::load(out)?)
     } else {
         let (run, ckpt) = fresh_run(stage, args, &datasets)?;
-        (TrainerState { run, step: 0, log: Vec::new() }, ckpt)
+        (
+            TrainerState {
+                run,
+                step: 0,
+                log: Vec::new(),
+            },
+            ckpt,
+        )
     };
     let run = state.run.clone();
 
-    let tokenizer_file = args.init.clone().filter(|_| !resuming).unwrap_or_else(|| out.clone()).join("tokenizer.json");
-    let (cfg, data, inputs) = prepare(stage, &ckpt, run.history_length, datasets, run.seed, &tokenizer_file)?;
+    let tokenizer_file = args
+        .init
+        .clone()
+        .filter(|_| !resuming)
+        .unwrap_or_else(|| out.clone())
+        .join("tokenizer.json");
+    let (cfg, data, inputs) = prepare(
+        stage,
+        &ckpt,
+        run.history_length,
+        datasets,
+        run.seed,
+        &tokenizer_file,
+    )?;
 
     let params = Params::new(&ckpt.tensors, |name| is_trainable(stage, name))?;
     let mut model = StageModel::build(stage, &cfg, &params)?;
@@ -370,7 +422,12 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         if opt.step_count() != state.step {
             return Err(TrainError::State {
                 path: out.join(OPTIMIZER_FILE),
-                message: format!("holds {} updates but {} says {} steps were done", opt.step_count(), TRAINER_STATE_FILE, state.step),
+                message: format!(
+                    "holds {} updates but {} says {} steps were done",
+                    opt.step_count(),
+                    TRAINER_STATE_FILE,
+                    state.step
+                ),
             });
         }
     }
@@ -381,13 +438,24 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     };
     if pool.is_empty() {
         return Err(TrainError::Invalid(match stage {
-            Stage::Tcl => format!("no TCL anchors: every episode is shorter than {} frames + 1", data.config().negative_min_gap),
+            Stage::Tcl => format!(
+                "no TCL anchors: every episode is shorter than {} frames + 1",
+                data.config().negative_min_gap
+            ),
             _ => "the datasets hold no frames".into(),
         }));
     }
-    let mut batcher = Batcher { pool, batch: run.batch, seed: run.seed, epoch: None };
+    let mut batcher = Batcher {
+        pool,
+        batch: run.batch,
+        seed: run.seed,
+        epoch: None,
+    };
 
-    let end = args.stop_at.map_or(run.total_steps, |s| s.min(run.total_steps)).max(state.step);
+    let end = args
+        .stop_at
+        .map_or(run.total_steps, |s| s.min(run.total_steps))
+        .max(state.step);
     let progress = progress_bar(args.no_progress, run.total_steps, state.step, stage);
     tracing::info!(
         stage = stage.as_str(),
@@ -398,7 +466,14 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         end,
         run.total_steps
     );
-    let mut trainer = Trainer { stage, out: out.clone(), ckpt, cfg, params, state };
+    let mut trainer = Trainer {
+        stage,
+        out: out.clone(),
+        ckpt,
+        cfg,
+        params,
+        state,
+    };
     let started = Instant::now();
     let first_step = trainer.state.step;
     let mut phases = PhaseTimes::default();
@@ -409,7 +484,9 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         let step_loss = model.loss(&inputs, &data, &frames, step)?;
         let loss_value = step_loss.loss.to_scalar::<f32>()? as f64;
         if !loss_value.is_finite() {
-            return Err(TrainError::Invalid(format!("loss is {loss_value} at step {step}: lower --lr or check the data")));
+            return Err(TrainError::Invalid(format!(
+                "loss is {loss_value} at step {step}: lower --lr or check the data"
+            )));
         }
         let t1 = Instant::now();
         let grads = step_loss.loss.backward()?;
@@ -425,7 +502,11 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
             loss: loss_value,
             lr,
             grad_norm,
-            metrics: step_loss.metrics.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            metrics: step_loss
+                .metrics
+                .iter()
+                .map(|(k, v)| (k.to_string(), *v))
+                .collect(),
         });
         trainer.state.step += 1;
         progress.set_position(trainer.state.step);
@@ -439,7 +520,13 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     progress.finish_and_clear();
 
     let log = &trainer.state.log;
-    let mean = |xs: &[StepLog]| if xs.is_empty() { f64::NAN } else { xs.iter().map(|l| l.loss).sum::<f64>() / xs.len() as f64 };
+    let mean = |xs: &[StepLog]| {
+        if xs.is_empty() {
+            f64::NAN
+        } else {
+            xs.iter().map(|l| l.loss).sum::<f64>() / xs.len() as f64
+        }
+    };
     let report = TrainReport {
         stage,
         out: out.clone(),
@@ -471,7 +558,8 @@ fn prepare(
     let mut cfg = ckpt.config.clone();
     cfg.hamlet.history_length = history_length;
     cfg.memory_mode = stage.memory_mode();
-    cfg.validate().map_err(|m| TrainError::Invalid(format!("model config: {m}")))?;
+    cfg.validate()
+        .map_err(|m| TrainError::Invalid(format!("model config: {m}")))?;
     let mut sample_cfg = SampleConfig::from_policy(&cfg);
     if !stage.uses_history() {
         sample_cfg.history_length = 1;
@@ -482,10 +570,18 @@ fn prepare(
         let ids = ckpt
             .tokenizer
             .encode(&text)
-            .map_err(|source| TrainError::Tokenizer { path: tokenizer_file.to_path_buf(), source })?;
+            .map_err(|source| TrainError::Tokenizer {
+                path: tokenizer_file.to_path_buf(),
+                source,
+            })?;
         tokens.insert(text, ids);
     }
-    let inputs = StageInputs { cfg: cfg.clone(), tokens, stats: ckpt.stats.clone(), seed };
+    let inputs = StageInputs {
+        cfg: cfg.clone(),
+        tokens,
+        stats: ckpt.stats.clone(),
+        seed,
+    };
     Ok((cfg, data, inputs))
 }
 
@@ -508,16 +604,37 @@ pub fn evaluate(
     seed: u64,
 ) -> Result<EvalReport, TrainError> {
     let ckpt = Checkpoint::load(checkpoint)?;
-    let datasets: Vec<LeRobotDataset> = data.iter().map(LeRobotDataset::open).collect::<Result<_, _>>()?;
+    let datasets: Vec<LeRobotDataset> = data
+        .iter()
+        .map(LeRobotDataset::open)
+        .collect::<Result<_, _>>()?;
     let history = ckpt.config.hamlet.history_length;
-    let (cfg, data, inputs) = prepare(stage, &ckpt, history, datasets, seed, &checkpoint.join("tokenizer.json"))?;
+    let (cfg, data, inputs) = prepare(
+        stage,
+        &ckpt,
+        history,
+        datasets,
+        seed,
+        &checkpoint.join("tokenizer.json"),
+    )?;
     let params = Params::new(&ckpt.tensors, |_| false)?;
     let mut model = StageModel::build(stage, &cfg, &params)?;
-    let pool = if stage == Stage::Tcl { data.tcl_anchors() } else { data.frames() };
+    let pool = if stage == Stage::Tcl {
+        data.tcl_anchors()
+    } else {
+        data.frames()
+    };
     if pool.is_empty() {
-        return Err(TrainError::Invalid("nothing to evaluate on: no frames (or TCL anchors)".into()));
+        return Err(TrainError::Invalid(
+            "nothing to evaluate on: no frames (or TCL anchors)".into(),
+        ));
     }
-    let mut batcher = Batcher { pool, batch: batch.max(1), seed, epoch: None };
+    let mut batcher = Batcher {
+        pool,
+        batch: batch.max(1),
+        seed,
+        epoch: None,
+    };
     let (mut loss, mut metrics) = (0f64, BTreeMap::<String, f64>::new());
     let n = batches.max(1);
     for step in 0..n {
@@ -531,7 +648,11 @@ pub fn evaluate(
 }
 
 /// Hyper-parameters and starting checkpoint of a new run.
-fn fresh_run(stage: Stage, args: &TrainArgs, datasets: &[LeRobotDataset]) -> Result<(RunConfig, Checkpoint), TrainError> {
+fn fresh_run(
+    stage: Stage,
+    args: &TrainArgs,
+    datasets: &[LeRobotDataset],
+) -> Result<(RunConfig, Checkpoint), TrainError> {
     let seed = args.seed.unwrap_or(0);
     let instructions = instructions_of(datasets);
     let mut ckpt = match &args.init {
@@ -571,7 +692,10 @@ fn fresh_run(stage: Stage, args: &TrainArgs, datasets: &[LeRobotDataset]) -> Res
         seed,
         warmup_ratio: args.warmup_ratio.unwrap_or(0.05),
         max_grad_norm: args.max_grad_norm.unwrap_or(1.0),
-        adamw: AdamWConfig { weight_decay: args.weight_decay.unwrap_or(1e-5), ..AdamWConfig::default() },
+        adamw: AdamWConfig {
+            weight_decay: args.weight_decay.unwrap_or(1e-5),
+            ..AdamWConfig::default()
+        },
         history_length,
         data: args.data.clone(),
         init: args.init.clone(),
@@ -595,8 +719,14 @@ fn load_config(spec: &str) -> Result<PolicyConfig, TrainError> {
         return Ok(PolicyConfig::tiny());
     }
     let path = PathBuf::from(spec);
-    let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io { path: path.clone(), source })?;
-    serde_json::from_str(&text).map_err(|e| TrainError::State { path, message: format!("not a policy config (config.json): {e}") })
+    let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| TrainError::State {
+        path,
+        message: format!("not a policy config (config.json): {e}"),
+    })
 }
 
 /// A stage may need tensors its init checkpoint lacks (a trimmed single-frame checkpoint without
@@ -621,13 +751,21 @@ fn fill_missing_tensors(ckpt: &mut Checkpoint, stage: Stage, seed: u64) -> Resul
         }
         Ok(())
     })?;
-    tracing::info!("initialised {} tensors missing from the init checkpoint", made.len());
+    tracing::info!(
+        "initialised {} tensors missing from the init checkpoint",
+        made.len()
+    );
     ckpt.tensors.extend(made);
     Ok(())
 }
 
 /// On resume, flags given explicitly must agree with the saved run.
-fn check_resume(stage: Stage, args: &TrainArgs, run: &RunConfig, path: &Path) -> Result<(), TrainError> {
+fn check_resume(
+    stage: Stage,
+    args: &TrainArgs,
+    run: &RunConfig,
+    path: &Path,
+) -> Result<(), TrainError> {
     let mut conflicts = Vec::new();
     if stage != run.stage {
         conflicts.push(format!("stage {stage} (saved: {})", run.stage));
@@ -639,25 +777,60 @@ fn check_resume(stage: Stage, args: &TrainArgs, run: &RunConfig, path: &Path) ->
             }
         }
     };
-    check("steps", args.steps.map(|v| v.to_string()), run.total_steps.to_string());
-    check("batch", args.batch.map(|v| v.max(1).to_string()), run.batch.to_string());
+    check(
+        "steps",
+        args.steps.map(|v| v.to_string()),
+        run.total_steps.to_string(),
+    );
+    check(
+        "batch",
+        args.batch.map(|v| v.max(1).to_string()),
+        run.batch.to_string(),
+    );
     check("lr", args.lr.map(|v| v.to_string()), run.lr.to_string());
-    check("seed", args.seed.map(|v| v.to_string()), run.seed.to_string());
-    check("weight-decay", args.weight_decay.map(|v| v.to_string()), run.adamw.weight_decay.to_string());
-    check("warmup-ratio", args.warmup_ratio.map(|v| v.to_string()), run.warmup_ratio.to_string());
-    check("max-grad-norm", args.max_grad_norm.map(|v| v.to_string()), run.max_grad_norm.to_string());
+    check(
+        "seed",
+        args.seed.map(|v| v.to_string()),
+        run.seed.to_string(),
+    );
+    check(
+        "weight-decay",
+        args.weight_decay.map(|v| v.to_string()),
+        run.adamw.weight_decay.to_string(),
+    );
+    check(
+        "warmup-ratio",
+        args.warmup_ratio.map(|v| v.to_string()),
+        run.warmup_ratio.to_string(),
+    );
+    check(
+        "max-grad-norm",
+        args.max_grad_norm.map(|v| v.to_string()),
+        run.max_grad_norm.to_string(),
+    );
     if stage.uses_history() {
-        check("history", args.history.map(|v| v.to_string()), run.history_length.to_string());
+        check(
+            "history",
+            args.history.map(|v| v.to_string()),
+            run.history_length.to_string(),
+        );
     }
     if args.data != run.data {
-        tracing::warn!("resuming with --data {:?} where the run was started with {:?}: batches will differ", args.data, run.data);
+        tracing::warn!(
+            "resuming with --data {:?} where the run was started with {:?}: batches will differ",
+            args.data,
+            run.data
+        );
     }
     if conflicts.is_empty() {
         Ok(())
     } else {
         Err(TrainError::State {
             path: path.to_path_buf(),
-            message: format!("cannot resume with different settings: {}", conflicts.join(", ")),
+            message: format!(
+                "cannot resume with different settings: {}",
+                conflicts.join(", ")
+            ),
         })
     }
 }
@@ -677,9 +850,15 @@ impl Batcher {
         let (epoch, index) = (step / per_epoch, (step % per_epoch) as usize);
         if self.epoch.as_ref().map(|(e, _)| *e) != Some(epoch) {
             let order = MultiDataset::shuffled(&self.pool, self.seed, epoch);
-            self.epoch = Some((epoch, order.chunks(self.batch).map(<[FrameRef]>::to_vec).collect()));
+            self.epoch = Some((
+                epoch,
+                order.chunks(self.batch).map(<[FrameRef]>::to_vec).collect(),
+            ));
         }
-        self.epoch.as_ref().and_then(|(_, b)| b.get(index).cloned()).unwrap_or_default()
+        self.epoch
+            .as_ref()
+            .and_then(|(_, b)| b.get(index).cloned())
+            .unwrap_or_default()
     }
 }
 
@@ -710,22 +889,45 @@ impl Trainer {
         ckpt.tensors = self.params.snapshot()?;
         ckpt.save(&staging)?;
         opt.save(&staging.join(OPTIMIZER_FILE))?;
-        let state_json = serde_json::to_string_pretty(&self.state)
-            .map_err(|e| TrainError::State { path: staging.join(TRAINER_STATE_FILE), message: e.to_string() })?;
-        std::fs::write(staging.join(TRAINER_STATE_FILE), state_json + "\n").map_err(io(&staging.join(TRAINER_STATE_FILE)))?;
+        let state_json =
+            serde_json::to_string_pretty(&self.state).map_err(|e| TrainError::State {
+                path: staging.join(TRAINER_STATE_FILE),
+                message: e.to_string(),
+            })?;
+        std::fs::write(staging.join(TRAINER_STATE_FILE), state_json + "\n")
+            .map_err(io(&staging.join(TRAINER_STATE_FILE)))?;
         use crate::model::checkpoint::{CONFIG_FILE, STATS_FILE, TOKENIZER_FILE, WEIGHTS_FILE};
-        for name in [CONFIG_FILE, WEIGHTS_FILE, TOKENIZER_FILE, STATS_FILE, OPTIMIZER_FILE, TRAINER_STATE_FILE] {
+        for name in [
+            CONFIG_FILE,
+            WEIGHTS_FILE,
+            TOKENIZER_FILE,
+            STATS_FILE,
+            OPTIMIZER_FILE,
+            TRAINER_STATE_FILE,
+        ] {
             let dst = self.out.join(name);
             std::fs::rename(staging.join(name), &dst).map_err(io(&dst))?;
         }
         std::fs::remove_dir(&staging).map_err(io(&staging))?;
-        tracing::debug!(stage = self.stage.as_str(), step = self.state.step, "checkpoint written to {}", self.out.display());
+        tracing::debug!(
+            stage = self.stage.as_str(),
+            step = self.state.step,
+            "checkpoint written to {}",
+            self.out.display()
+        );
         Ok(())
     }
 }
 
 fn progress_bar(hidden: bool, total: u64, position: u64, stage: Stage) -> ProgressBar {
-    let bar = ProgressBar::with_draw_target(Some(total), if hidden { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() });
+    let bar = ProgressBar::with_draw_target(
+        Some(total),
+        if hidden {
+            ProgressDrawTarget::hidden()
+        } else {
+            ProgressDrawTarget::stderr()
+        },
+    );
     if let Ok(style) = ProgressStyle::with_template(
         "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg} ({per_sec}, ETA {eta_precise})",
     ) {

@@ -33,7 +33,12 @@ pub struct AdamWConfig {
 impl Default for AdamWConfig {
     /// GR00T N1.5's fine-tuning optimizer.
     fn default() -> Self {
-        AdamWConfig { beta1: 0.95, beta2: 0.999, eps: 1e-8, weight_decay: 1e-5 }
+        AdamWConfig {
+            beta1: 0.95,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 1e-5,
+        }
     }
 }
 
@@ -66,10 +71,20 @@ impl AdamW {
             .map(|(name, var)| {
                 let t = var.as_tensor();
                 let decay = t.rank() > 1;
-                Ok(Slot { m: t.zeros_like()?, v: t.zeros_like()?, name, var, decay })
+                Ok(Slot {
+                    m: t.zeros_like()?,
+                    v: t.zeros_like()?,
+                    name,
+                    var,
+                    decay,
+                })
             })
             .collect::<Result<_, OptimError>>()?;
-        Ok(AdamW { cfg, slots, step: 0 })
+        Ok(AdamW {
+            cfg,
+            slots,
+            step: 0,
+        })
     }
 
     /// Updates taken so far.
@@ -83,7 +98,10 @@ impl AdamW {
 
     /// Number of trainable values.
     pub fn parameter_count(&self) -> usize {
-        self.slots.iter().map(|s| s.var.as_tensor().elem_count()).sum()
+        self.slots
+            .iter()
+            .map(|s| s.var.as_tensor().elem_count())
+            .sum()
     }
 
     /// L2 norm of all gradients together (parameters without a gradient count as zero).
@@ -91,7 +109,11 @@ impl AdamW {
         let mut sum = 0f64;
         for slot in &self.slots {
             if let Some(g) = grads.get(slot.var.as_tensor()) {
-                sum += g.to_dtype(DType::F32)?.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
+                sum += g
+                    .to_dtype(DType::F32)?
+                    .sqr()?
+                    .sum_all()?
+                    .to_scalar::<f32>()? as f64;
             }
         }
         Ok(sum.sqrt())
@@ -102,18 +124,33 @@ impl AdamW {
     /// weight decay included, as PyTorch skips parameters whose `.grad` is `None`.
     pub fn step(&mut self, grads: &GradStore, lr: f64, grad_scale: f64) -> Result<(), OptimError> {
         self.step += 1;
-        let AdamWConfig { beta1, beta2, eps, weight_decay } = self.cfg;
+        let AdamWConfig {
+            beta1,
+            beta2,
+            eps,
+            weight_decay,
+        } = self.cfg;
         let t = self.step as i32;
         let bc1 = 1.0 - beta1.powi(t);
         let bc2 = 1.0 - beta2.powi(t);
         for slot in &mut self.slots {
-            let Some(g) = grads.get(slot.var.as_tensor()) else { continue };
+            let Some(g) = grads.get(slot.var.as_tensor()) else {
+                continue;
+            };
             let g = g.detach();
-            let g = if grad_scale != 1.0 { (g * grad_scale)? } else { g };
+            let g = if grad_scale != 1.0 {
+                (g * grad_scale)?
+            } else {
+                g
+            };
             let m = ((&slot.m * beta1)? + (&g * (1.0 - beta1))?)?;
             let v = ((&slot.v * beta2)? + (g.sqr()? * (1.0 - beta2))?)?;
             let theta = slot.var.as_tensor().detach();
-            let theta = if slot.decay && weight_decay != 0.0 { (theta * (1.0 - lr * weight_decay))? } else { theta };
+            let theta = if slot.decay && weight_decay != 0.0 {
+                (theta * (1.0 - lr * weight_decay))?
+            } else {
+                theta
+            };
             let denom = ((&v * (1.0 / bc2))?.sqrt()? + eps)?;
             let update = ((&m / denom)? * (lr / bc1))?;
             slot.var.set(&(theta - update)?)?;
@@ -130,7 +167,10 @@ impl AdamW {
             tensors.insert(format!("m.{}", slot.name), slot.m.clone());
             tensors.insert(format!("v.{}", slot.name), slot.v.clone());
         }
-        tensors.insert(STEP_KEY.into(), Tensor::new(&[self.step as i64], &Device::Cpu)?);
+        tensors.insert(
+            STEP_KEY.into(),
+            Tensor::new(&[self.step as i64], &Device::Cpu)?,
+        );
         candle_core::safetensors::save(&tensors, path).map_err(|e| OptimError::State {
             path: path.display().to_string(),
             message: format!("cannot write the optimizer state: {e}"),
@@ -140,9 +180,15 @@ impl AdamW {
     /// Restores a state written by [`AdamW::save`] for the same parameters; a missing or
     /// mis-shaped moment is an error naming the parameter.
     pub fn load(&mut self, path: &Path) -> Result<(), OptimError> {
-        let bad = |message: String| OptimError::State { path: path.display().to_string(), message };
-        let tensors = candle_core::safetensors::load(path, &Device::Cpu)
-            .map_err(|e| bad(format!("cannot read the optimizer state (safetensors): {e}")))?;
+        let bad = |message: String| OptimError::State {
+            path: path.display().to_string(),
+            message,
+        };
+        let tensors = candle_core::safetensors::load(path, &Device::Cpu).map_err(|e| {
+            bad(format!(
+                "cannot read the optimizer state (safetensors): {e}"
+            ))
+        })?;
         let step = tensors
             .get(STEP_KEY)
             .ok_or_else(|| bad(format!("missing tensor `{STEP_KEY}` (the update count)")))?
@@ -150,16 +196,27 @@ impl AdamW {
             .to_vec1::<i64>()?;
         let step = match step.as_slice() {
             [s] if *s >= 0 => *s as u64,
-            other => return Err(bad(format!("tensor `{STEP_KEY}` holds {other:?}; expected one non-negative count"))),
+            other => {
+                return Err(bad(format!(
+                    "tensor `{STEP_KEY}` holds {other:?}; expected one non-negative count"
+                )))
+            }
         };
         for slot in &mut self.slots {
             let shape = slot.var.as_tensor().dims().to_vec();
-            for (key, dst) in [(format!("m.{}", slot.name), &mut slot.m), (format!("v.{}", slot.name), &mut slot.v)] {
+            for (key, dst) in [
+                (format!("m.{}", slot.name), &mut slot.m),
+                (format!("v.{}", slot.name), &mut slot.v),
+            ] {
                 let t = tensors.get(&key).ok_or_else(|| {
                     bad(format!("missing tensor `{key}`: the state was saved for other trainable parameters"))
                 })?;
                 if t.dims() != shape.as_slice() {
-                    return Err(bad(format!("tensor `{key}` has shape {:?}; the parameter has {:?}", t.dims(), shape)));
+                    return Err(bad(format!(
+                        "tensor `{key}` has shape {:?}; the parameter has {:?}",
+                        t.dims(),
+                        shape
+                    )));
                 }
                 *dst = t.to_dtype(DType::F32)?;
             }
@@ -187,7 +244,11 @@ impl LrSchedule {
     /// `warmup_fraction` of `total`, rounded up (at least one step when the fraction is > 0).
     pub fn new(base: f64, warmup_fraction: f64, total: u64) -> Self {
         let warmup = (warmup_fraction.max(0.0) * total as f64).ceil() as u64;
-        LrSchedule { base, warmup: warmup.min(total), total }
+        LrSchedule {
+            base,
+            warmup: warmup.min(total),
+            total,
+        }
     }
 
     pub fn at(&self, step: u64) -> f64 {
@@ -224,10 +285,15 @@ mod tests {
         // and AdamW first shrinks it by (1 − lr·λ).
         let var = Var::new(&[[1.0f32, -2.0], [0.5, 3.0]], &Device::Cpu)?;
         let target = Tensor::zeros((2, 2), DType::F32, &Device::Cpu)?;
-        let cfg = AdamWConfig { weight_decay: 0.1, ..AdamWConfig::default() };
-        let mut opt = AdamW::new(vec![("w".into(), var.clone())], cfg).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        let cfg = AdamWConfig {
+            weight_decay: 0.1,
+            ..AdamWConfig::default()
+        };
+        let mut opt = AdamW::new(vec![("w".into(), var.clone())], cfg)
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         let grads = quadratic_grads(&var, &target)?;
-        opt.step(&grads, 0.01, 1.0).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        opt.step(&grads, 0.01, 1.0)
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         let got = var.as_tensor().flatten_all()?.to_vec1::<f32>()?;
         for (x0, x1) in [1.0f32, -2.0, 0.5, 3.0].iter().zip(got) {
             let want = x0 * (1.0 - 0.01 * 0.1) - 0.01 * x0.signum();
@@ -241,15 +307,22 @@ mod tests {
         let w = Var::new(&[[3.0f32, -1.0]], &Device::Cpu)?;
         let b = Var::new(&[0.0f32, 0.0], &Device::Cpu)?;
         let target = Tensor::new(&[[1.0f32, 2.0]], &Device::Cpu)?;
-        let cfg = AdamWConfig { weight_decay: 0.01, ..AdamWConfig::default() };
+        let cfg = AdamWConfig {
+            weight_decay: 0.01,
+            ..AdamWConfig::default()
+        };
         let mut opt = AdamW::new(vec![("b".into(), b.clone()), ("w".into(), w.clone())], cfg)
             .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         for _ in 0..400 {
             let grads = quadratic_grads(&w, &target)?;
-            opt.step(&grads, 0.05, 1.0).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+            opt.step(&grads, 0.05, 1.0)
+                .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         }
         let got = w.as_tensor().flatten_all()?.to_vec1::<f32>()?;
-        assert!((got[0] - 1.0).abs() < 0.1 && (got[1] - 2.0).abs() < 0.1, "{got:?}");
+        assert!(
+            (got[0] - 1.0).abs() < 0.1 && (got[1] - 2.0).abs() < 0.1,
+            "{got:?}"
+        );
         // `b` never got a gradient: untouched, no decay.
         assert_eq!(b.as_tensor().to_vec1::<f32>()?, vec![0.0, 0.0]);
         assert_eq!(opt.step_count(), 400);
@@ -262,34 +335,59 @@ mod tests {
         let target = Tensor::new(&[[0.3f32, -0.7, 1.1]], &Device::Cpu)?;
         let run = |split: Option<&Path>| -> candle_core::Result<Vec<u32>> {
             let w = Var::new(&[[1.0f32, 2.0, 3.0]], &Device::Cpu)?;
-            let mut opt = AdamW::new(vec![("w".into(), w.clone())], AdamWConfig::default()).map_err(err)?;
+            let mut opt =
+                AdamW::new(vec![("w".into(), w.clone())], AdamWConfig::default()).map_err(err)?;
             for i in 0..10 {
                 if i == 5 {
                     if let Some(path) = split {
                         opt.save(path).map_err(err)?;
                         let snapshot = w.as_tensor().copy()?;
                         let w2 = Var::from_tensor(&snapshot)?;
-                        let mut fresh = AdamW::new(vec![("w".into(), w2.clone())], AdamWConfig::default()).map_err(err)?;
+                        let mut fresh =
+                            AdamW::new(vec![("w".into(), w2.clone())], AdamWConfig::default())
+                                .map_err(err)?;
                         fresh.load(path).map_err(err)?;
                         assert_eq!(fresh.step_count(), 5);
                         for _ in 5..10 {
-                            fresh.step(&quadratic_grads(&w2, &target)?, 1e-2, 1.0).map_err(err)?;
+                            fresh
+                                .step(&quadratic_grads(&w2, &target)?, 1e-2, 1.0)
+                                .map_err(err)?;
                         }
-                        return Ok(w2.as_tensor().flatten_all()?.to_vec1::<f32>()?.into_iter().map(f32::to_bits).collect());
+                        return Ok(w2
+                            .as_tensor()
+                            .flatten_all()?
+                            .to_vec1::<f32>()?
+                            .into_iter()
+                            .map(f32::to_bits)
+                            .collect());
                     }
                 }
-                opt.step(&quadratic_grads(&w, &target)?, 1e-2, 1.0).map_err(err)?;
+                opt.step(&quadratic_grads(&w, &target)?, 1e-2, 1.0)
+                    .map_err(err)?;
             }
-            Ok(w.as_tensor().flatten_all()?.to_vec1::<f32>()?.into_iter().map(f32::to_bits).collect())
+            Ok(w.as_tensor()
+                .flatten_all()?
+                .to_vec1::<f32>()?
+                .into_iter()
+                .map(f32::to_bits)
+                .collect())
         };
         let dir = tempfile::tempdir().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         let path = dir.path().join("optimizer.safetensors");
         assert_eq!(run(None)?, run(Some(&path))?);
         // A state for other parameters is refused with the parameter's name.
         let other = Var::new(&[1.0f32], &Device::Cpu)?;
-        let mut opt = AdamW::new(vec![("bias".into(), other)], AdamWConfig::default()).map_err(err)?;
-        let msg = opt.load(&path).err().map(|e| e.to_string()).unwrap_or_default();
-        assert!(msg.contains("m.bias") && msg.contains("optimizer.safetensors"), "{msg}");
+        let mut opt =
+            AdamW::new(vec![("bias".into(), other)], AdamWConfig::default()).map_err(err)?;
+        let msg = opt
+            .load(&path)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            msg.contains("m.bias") && msg.contains("optimizer.safetensors"),
+            "{msg}"
+        );
         Ok(())
     }
 

@@ -8,8 +8,8 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use candle_core::{DType, Device, Shape, Tensor, Var};
-use candle_nn::{Init, VarBuilder};
+use candle_core::{DType, Tensor, Var};
+use candle_nn::VarBuilder;
 
 /// Every tensor of the model under training, by checkpoint name.
 pub struct Params {
@@ -19,23 +19,35 @@ pub struct Params {
 
 impl Params {
     /// Copies `tensors`, making those whose name `trainable` accepts into variables.
-    pub fn new(tensors: &HashMap<String, Tensor>, trainable: impl Fn(&str) -> bool) -> candle_core::Result<Self> {
+    pub fn new(
+        tensors: &HashMap<String, Tensor>,
+        trainable: impl Fn(&str) -> bool,
+    ) -> candle_core::Result<Self> {
         let mut t = BTreeMap::new();
         let mut frozen = HashMap::new();
         for (name, tensor) in tensors {
             if trainable(name) {
                 // `Var::from_tensor` copies the storage: updates never reach the caller's map.
-                t.insert(name.clone(), Var::from_tensor(&tensor.to_dtype(DType::F32)?.contiguous()?)?);
+                t.insert(
+                    name.clone(),
+                    Var::from_tensor(&tensor.to_dtype(DType::F32)?.contiguous()?)?,
+                );
             } else {
                 frozen.insert(name.clone(), tensor.to_dtype(DType::F32)?.detach());
             }
         }
-        Ok(Params { trainable: t, frozen })
+        Ok(Params {
+            trainable: t,
+            frozen,
+        })
     }
 
     /// Trainable variables sorted by name.
     pub fn trainable(&self) -> Vec<(String, Var)> {
-        self.trainable.iter().map(|(n, v)| (n.clone(), v.clone())).collect()
+        self.trainable
+            .iter()
+            .map(|(n, v)| (n.clone(), v.clone()))
+            .collect()
     }
 
     pub fn trainable_names(&self) -> Vec<String> {
@@ -55,7 +67,7 @@ impl Params {
         for (name, var) in &self.trainable {
             all.insert(name.clone(), var.as_tensor().clone());
         }
-        VarBuilder::from_backend(Box::new(Exact { tensors: all }), DType::F32, Device::Cpu)
+        crate::model::checkpoint::checked_var_builder(all)
     }
 
     /// Detached copies of every tensor, for a checkpoint: later updates do not reach them.
@@ -71,39 +83,10 @@ impl Params {
     }
 }
 
-struct Exact {
-    tensors: HashMap<String, Tensor>,
-}
-
-impl candle_nn::var_builder::SimpleBackend for Exact {
-    fn get(&self, s: Shape, name: &str, _h: Init, dtype: DType, _dev: &Device) -> candle_core::Result<Tensor> {
-        let t = self.tensors.get(name).ok_or_else(|| {
-            candle_core::Error::Msg(format!("the model under training has no tensor `{name}` (expected shape {:?})", s.dims()))
-        })?;
-        if t.shape() != &s {
-            candle_core::bail!("tensor `{name}` has shape {:?}; the model expects {:?}", t.dims(), s.dims());
-        }
-        if t.dtype() != dtype {
-            candle_core::bail!("tensor `{name}` is {:?}; the trainer builds the model in {dtype:?}", t.dtype());
-        }
-        Ok(t.clone())
-    }
-
-    fn get_unchecked(&self, name: &str, _dtype: DType, _dev: &Device) -> candle_core::Result<Tensor> {
-        self.tensors
-            .get(name)
-            .cloned()
-            .ok_or_else(|| candle_core::Error::Msg(format!("the model under training has no tensor `{name}`")))
-    }
-
-    fn contains_tensor(&self, name: &str) -> bool {
-        self.tensors.contains_key(name)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use candle_core::Device;
 
     #[test]
     fn variables_reach_the_model_and_frozen_tensors_get_no_gradient() -> candle_core::Result<()> {

@@ -86,9 +86,23 @@ pub struct FrameFeatures {
 /// The model of one stage, built over [`Params::var_builder`].
 pub enum StageModel {
     /// base (single frame) and multiframe (T frames' views in one sequence).
-    Frames { backbone: Backbone, head: ActionHead, multi_frame: bool },
-    Tcl { backbone: Backbone, projector: MomentProjector, images: FrameCache<Tensor>, augment: AugmentConfig },
-    Hamlet { backbone: Backbone, memory: MemoryModule, head: ActionHead, features: FrameCache<FrameFeatures> },
+    Frames {
+        backbone: Backbone,
+        head: ActionHead,
+        multi_frame: bool,
+    },
+    Tcl {
+        backbone: Backbone,
+        projector: MomentProjector,
+        images: FrameCache<Tensor>,
+        augment: AugmentConfig,
+    },
+    Hamlet {
+        backbone: Backbone,
+        memory: MemoryModule,
+        head: ActionHead,
+        features: FrameCache<FrameFeatures>,
+    },
 }
 
 impl StageModel {
@@ -136,12 +150,24 @@ impl StageModel {
     }
 
     /// The loss of step `step` on `frames` (target frames, or TCL anchors).
-    pub fn loss(&mut self, inputs: &StageInputs, data: &MultiDataset, frames: &[FrameRef], step: u64) -> Result<StepLoss, TrainError> {
+    pub fn loss(
+        &mut self,
+        inputs: &StageInputs,
+        data: &MultiDataset,
+        frames: &[FrameRef],
+        step: u64,
+    ) -> Result<StepLoss, TrainError> {
         if frames.is_empty() {
-            return Err(TrainError::Invalid(format!("step {step} has an empty batch")));
+            return Err(TrainError::Invalid(format!(
+                "step {step} has an empty batch"
+            )));
         }
         match self {
-            StageModel::Frames { backbone, head, multi_frame } => {
+            StageModel::Frames {
+                backbone,
+                head,
+                multi_frame,
+            } => {
                 let batch = data.batch(frames)?;
                 let flow = FlowTargets::new(inputs, &batch.samples, step)?;
                 let size = inputs.cfg.vision.image_size;
@@ -150,49 +176,91 @@ impl StageModel {
                         idx.iter().map(|&i| {
                             let s = &batch.samples[i];
                             // base: the target frame's views; multiframe: T frames' views, oldest first.
-                            if *multi_frame { s.images.iter().flatten().collect::<Vec<_>>() } else { s.images.iter().last().into_iter().flatten().collect() }
+                            if *multi_frame {
+                                s.images.iter().flatten().collect::<Vec<_>>()
+                            } else {
+                                s.images.iter().last().into_iter().flatten().collect()
+                            }
                         }),
                         size,
                     )?;
-                    let tokens = tokens_tensor(inputs, idx.iter().map(|&i| batch.samples[i].instruction.as_str()))?;
+                    let tokens = tokens_tensor(
+                        inputs,
+                        idx.iter().map(|&i| batch.samples[i].instruction.as_str()),
+                    )?;
                     let conditioning = backbone.forward(&images, &tokens, !*multi_frame)?;
                     flow.loss(head, &conditioning, idx)
                 })?;
-                Ok(StepLoss { loss, metrics: Vec::new() })
+                Ok(StepLoss {
+                    loss,
+                    metrics: Vec::new(),
+                })
             }
-            StageModel::Hamlet { backbone, memory, head, features } => {
+            StageModel::Hamlet {
+                backbone,
+                memory,
+                head,
+                features,
+            } => {
                 let batch = data.batch_without_images(frames)?;
                 let flow = FlowTargets::new(inputs, &batch.samples, step)?;
-                let needed: Vec<FrameRef> = batch.samples.iter().flat_map(|s| s.frames.iter().copied()).collect();
-                let feats = features.get_or_compute(&needed, |f| episode_len(data, f), |chunk| {
-                    backbone_features(backbone, inputs, data, chunk)
-                })?;
-                let by_frame: HashMap<FrameRef, FrameFeatures> = needed.into_iter().zip(feats).collect();
+                let needed: Vec<FrameRef> = batch
+                    .samples
+                    .iter()
+                    .flat_map(|s| s.frames.iter().copied())
+                    .collect();
+                let feats = features.get_or_compute(
+                    &needed,
+                    |f| episode_len(data, f),
+                    |chunk| backbone_features(backbone, inputs, data, chunk),
+                )?;
+                let by_frame: HashMap<FrameRef, FrameFeatures> =
+                    needed.into_iter().zip(feats).collect();
                 let n_m = inputs.cfg.hamlet.moment_tokens;
                 let loss = weighted_groups(inputs, &batch.samples, |idx| {
                     let mut prefixes = Vec::with_capacity(idx.len());
                     let mut windows = Vec::with_capacity(idx.len());
                     for &i in idx {
                         let s = &batch.samples[i];
-                        let rows: Vec<&FrameFeatures> = s.frames.iter().map(|f| &by_frame[f]).collect();
-                        let target = rows.last().ok_or_else(|| TrainError::Invalid("a sample without frames".into()))?;
+                        let rows: Vec<&FrameFeatures> =
+                            s.frames.iter().map(|f| &by_frame[f]).collect();
+                        let target = rows
+                            .last()
+                            .ok_or_else(|| TrainError::Invalid("a sample without frames".into()))?;
                         prefixes.push(target.prefix.clone());
-                        windows.push(Tensor::cat(&rows.iter().map(|r| &r.moments).collect::<Vec<_>>(), 0)?);
+                        windows.push(Tensor::cat(
+                            &rows.iter().map(|r| &r.moments).collect::<Vec<_>>(),
+                            0,
+                        )?);
                     }
                     let mixed = memory.forward(&Tensor::stack(&windows, 0)?, n_m)?;
                     let current = MemoryModule::current_step(&mixed, n_m)?;
                     let conditioning = Tensor::cat(&[&Tensor::stack(&prefixes, 0)?, &current], 1)?;
                     flow.loss(head, &conditioning, idx)
                 })?;
-                Ok(StepLoss { loss, metrics: Vec::new() })
+                Ok(StepLoss {
+                    loss,
+                    metrics: Vec::new(),
+                })
             }
-            StageModel::Tcl { backbone, projector, images, augment } => tcl_loss(backbone, projector, images, augment, inputs, data, frames, step),
+            StageModel::Tcl {
+                backbone,
+                projector,
+                images,
+                augment,
+            } => tcl_loss(
+                backbone, projector, images, augment, inputs, data, frames, step,
+            ),
         }
     }
 }
 
 fn episode_len(data: &MultiDataset, f: FrameRef) -> usize {
-    data.datasets().get(f.dataset).and_then(|d| d.episodes().get(f.episode)).map(|e| e.len()).unwrap_or(0)
+    data.datasets()
+        .get(f.dataset)
+        .and_then(|d| d.episodes().get(f.episode))
+        .map(|e| e.len())
+        .unwrap_or(0)
 }
 
 /// Normalized states and action chunks of a batch, with the step's noise and flow times.
@@ -210,7 +278,14 @@ impl FlowTargets {
         let k = inputs.cfg.action_head.action_horizon;
         let a = inputs.cfg.embodiment.action_dim;
         let mut rng = step_rng(inputs.seed ^ FLOW_STREAM, step);
-        let mut out = FlowTargets { states: Vec::new(), actions: Vec::new(), noise: Vec::new(), t: Vec::new(), horizon: k, action_dim: a };
+        let mut out = FlowTargets {
+            states: Vec::new(),
+            actions: Vec::new(),
+            noise: Vec::new(),
+            t: Vec::new(),
+            horizon: k,
+            action_dim: a,
+        };
         for s in samples {
             if s.actions.len() != k * a {
                 return Err(TrainError::Invalid(format!(
@@ -220,23 +295,43 @@ impl FlowTargets {
                 )));
             }
             out.states.push(inputs.stats.normalize_state(&s.state));
-            out.actions.push(s.actions.chunks(a).flat_map(|row| inputs.stats.normalize_action(row)).collect());
+            out.actions.push(
+                s.actions
+                    .chunks(a)
+                    .flat_map(|row| inputs.stats.normalize_action(row))
+                    .collect(),
+            );
             out.t.push(flow_time(rng.random::<f64>()));
-            out.noise.push((0..k * a).map(|_| StandardNormal.sample(&mut rng)).collect());
+            out.noise.push(
+                (0..k * a)
+                    .map(|_| StandardNormal.sample(&mut rng))
+                    .collect(),
+            );
         }
         Ok(out)
     }
 
     /// Flow-matching loss of the samples `idx` under `conditioning` [len(idx), L, d].
-    fn loss(&self, head: &ActionHead, conditioning: &Tensor, idx: &[usize]) -> Result<Tensor, TrainError> {
+    fn loss(
+        &self,
+        head: &ActionHead,
+        conditioning: &Tensor,
+        idx: &[usize],
+    ) -> Result<Tensor, TrainError> {
         let g = idx.len();
         let (k, a) = (self.horizon, self.action_dim);
-        let gather = |rows: &Vec<Vec<f32>>| -> Vec<f32> { idx.iter().flat_map(|&i| rows[i].iter().copied()).collect() };
+        let gather = |rows: &Vec<Vec<f32>>| -> Vec<f32> {
+            idx.iter().flat_map(|&i| rows[i].iter().copied()).collect()
+        };
         let dev = Device::Cpu;
         let state = Tensor::from_vec(gather(&self.states), (g, self.states[idx[0]].len()), &dev)?;
         let actions = Tensor::from_vec(gather(&self.actions), (g, k, a), &dev)?;
         let noise = Tensor::from_vec(gather(&self.noise), (g, k, a), &dev)?;
-        let t = Tensor::from_vec(idx.iter().map(|&i| self.t[i]).collect::<Vec<f32>>(), g, &dev)?;
+        let t = Tensor::from_vec(
+            idx.iter().map(|&i| self.t[i]).collect::<Vec<f32>>(),
+            g,
+            &dev,
+        )?;
         Ok(head.flow_matching_loss(conditioning, &state, &actions, &noise, &t)?)
     }
 }
@@ -275,31 +370,42 @@ fn weighted_groups(
     total.ok_or_else(|| TrainError::Invalid("empty batch".into()))
 }
 
-fn group_by_length<'a>(inputs: &StageInputs, instructions: impl Iterator<Item = &'a str>) -> Result<BTreeMap<usize, Vec<usize>>, TrainError> {
+fn group_by_length<'a>(
+    inputs: &StageInputs,
+    instructions: impl Iterator<Item = &'a str>,
+) -> Result<BTreeMap<usize, Vec<usize>>, TrainError> {
     let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     for (i, text) in instructions.enumerate() {
-        groups.entry(token_ids(inputs, text)?.len()).or_default().push(i);
+        groups
+            .entry(token_ids(inputs, text)?.len())
+            .or_default()
+            .push(i);
     }
     Ok(groups)
 }
 
 fn token_ids<'a>(inputs: &'a StageInputs, text: &str) -> Result<&'a [u32], TrainError> {
-    inputs
-        .tokens
-        .get(text)
-        .map(Vec::as_slice)
-        .ok_or_else(|| TrainError::Invalid(format!("instruction {text:?} was not tokenized at start-up")))
+    inputs.tokens.get(text).map(Vec::as_slice).ok_or_else(|| {
+        TrainError::Invalid(format!(
+            "instruction {text:?} was not tokenized at start-up"
+        ))
+    })
 }
 
 /// Token ids of equal-length instructions → [n, L] u32.
-fn tokens_tensor<'a>(inputs: &StageInputs, texts: impl Iterator<Item = &'a str>) -> Result<Tensor, TrainError> {
+fn tokens_tensor<'a>(
+    inputs: &StageInputs,
+    texts: impl Iterator<Item = &'a str>,
+) -> Result<Tensor, TrainError> {
     let mut flat = Vec::new();
     let mut n = 0;
     let mut len = None;
     for text in texts {
         let ids = token_ids(inputs, text)?;
         if *len.get_or_insert(ids.len()) != ids.len() {
-            return Err(TrainError::Invalid("instructions of one group differ in token count".into()));
+            return Err(TrainError::Invalid(
+                "instructions of one group differ in token count".into(),
+            ));
         }
         flat.extend_from_slice(ids);
         n += 1;
@@ -318,39 +424,74 @@ where
     for sample in samples {
         let mut v = 0;
         for img in sample {
-            values.extend(rgb8_to_input(img.as_raw(), img.height(), img.width(), size).map_err(|e| TrainError::Invalid(e.to_string()))?);
+            values.extend(
+                rgb8_to_input(img.as_raw(), img.height(), img.width(), size)
+                    .map_err(|e| TrainError::Invalid(e.to_string()))?,
+            );
             v += 1;
         }
         if *views.get_or_insert(v) != v {
-            return Err(TrainError::Invalid("samples of one batch have different numbers of views".into()));
+            return Err(TrainError::Invalid(
+                "samples of one batch have different numbers of views".into(),
+            ));
         }
         n += 1;
     }
-    Ok(Tensor::from_vec(values, (n, views.unwrap_or(0), size, size, 3), &Device::Cpu)?)
+    Ok(Tensor::from_vec(
+        values,
+        (n, views.unwrap_or(0), size, size, 3),
+        &Device::Cpu,
+    )?)
 }
 
 /// Frozen backbone outputs of a chunk of frames (stage 2's cache fill).
-fn backbone_features(backbone: &Backbone, inputs: &StageInputs, data: &MultiDataset, chunk: &[FrameRef]) -> Result<Vec<FrameFeatures>, TrainError> {
+fn backbone_features(
+    backbone: &Backbone,
+    inputs: &StageInputs,
+    data: &MultiDataset,
+    chunk: &[FrameRef],
+) -> Result<Vec<FrameFeatures>, TrainError> {
     let size = inputs.cfg.vision.image_size;
-    let instructions: Vec<String> = chunk.iter().map(|f| instruction(data, *f)).collect::<Result<_, _>>()?;
+    let instructions: Vec<String> = chunk
+        .iter()
+        .map(|f| instruction(data, *f))
+        .collect::<Result<_, _>>()?;
     let mut out: Vec<Option<FrameFeatures>> = vec![None; chunk.len()];
     for idx in group_by_length(inputs, instructions.iter().map(String::as_str))?.values() {
-        let images: Vec<Vec<RgbImage>> = idx.iter().map(|&i| data.images(chunk[i])).collect::<Result<_, _>>()?;
+        let images: Vec<Vec<RgbImage>> = idx
+            .iter()
+            .map(|&i| data.images(chunk[i]))
+            .collect::<Result<_, _>>()?;
         let images = images_tensor(images.iter(), size)?;
         let tokens = tokens_tensor(inputs, idx.iter().map(|&i| instructions[i].as_str()))?;
         let feats = backbone.forward(&images, &tokens, true)?;
         let (prefix, moments) = backbone.split_moments(&feats)?;
         for (b, &i) in idx.iter().enumerate() {
-            out[i] = Some(FrameFeatures { prefix: prefix.get(b)?, moments: moments.get(b)? });
+            out[i] = Some(FrameFeatures {
+                prefix: prefix.get(b)?,
+                moments: moments.get(b)?,
+            });
         }
     }
-    out.into_iter().map(|f| f.ok_or_else(|| TrainError::Invalid("a frame of the chunk was not computed".into()))).collect()
+    out.into_iter()
+        .map(|f| {
+            f.ok_or_else(|| TrainError::Invalid("a frame of the chunk was not computed".into()))
+        })
+        .collect()
 }
 
 fn instruction(data: &MultiDataset, f: FrameRef) -> Result<String, TrainError> {
-    let d = data.datasets().get(f.dataset).ok_or_else(|| TrainError::Invalid(format!("no dataset {}", f.dataset)))?;
+    let d = data
+        .datasets()
+        .get(f.dataset)
+        .ok_or_else(|| TrainError::Invalid(format!("no dataset {}", f.dataset)))?;
     if f.episode >= d.episodes().len() || f.frame >= d.episodes()[f.episode].len() {
-        return Err(TrainError::Invalid(format!("{}: no frame {} of episode {}", d.root().display(), f.frame, f.episode)));
+        return Err(TrainError::Invalid(format!(
+            "{}: no frame {} of episode {}",
+            d.root().display(),
+            f.frame,
+            f.episode
+        )));
     }
     Ok(d.instruction(f.episode, f.frame).to_string())
 }
@@ -371,16 +512,26 @@ fn tcl_loss(
     let size = inputs.cfg.vision.image_size;
     let triplets = data.tcl_batch(anchors, augment, inputs.seed, step)?;
     let mut fill = |frames: &[FrameRef]| -> Result<Vec<Tensor>, TrainError> {
-        cache.get_or_compute(frames, |f| episode_len(data, f), |chunk| {
-            let images: Vec<Vec<RgbImage>> = chunk.iter().map(|&f| data.images(f)).collect::<Result<_, _>>()?;
-            let tokens = backbone.image_tokens(&images_tensor(images.iter(), size)?)?;
-            (0..chunk.len()).map(|b| Ok(tokens.get(b)?)).collect()
-        })
+        cache.get_or_compute(
+            frames,
+            |f| episode_len(data, f),
+            |chunk| {
+                let images: Vec<Vec<RgbImage>> = chunk
+                    .iter()
+                    .map(|&f| data.images(f))
+                    .collect::<Result<_, _>>()?;
+                let tokens = backbone.image_tokens(&images_tensor(images.iter(), size)?)?;
+                (0..chunk.len()).map(|b| Ok(tokens.get(b)?)).collect()
+            },
+        )
     };
     let anchor_tokens = fill(&triplets.iter().map(|t| t.anchor).collect::<Vec<_>>())?;
     let negative_tokens = fill(&triplets.iter().map(|t| t.negative).collect::<Vec<_>>())?;
     // Augmented positives are new images every step: through the (frozen) vision tower each time.
-    let positive_tokens = backbone.image_tokens(&images_tensor(triplets.iter().map(|t| t.positive_images.iter()), size)?)?;
+    let positive_tokens = backbone.image_tokens(&images_tensor(
+        triplets.iter().map(|t| t.positive_images.iter()),
+        size,
+    )?)?;
 
     let n_m = inputs.cfg.hamlet.moment_tokens;
     let lm = backbone.language();
@@ -389,18 +540,37 @@ fn tcl_loss(
     let (mut total, mut pos_sum, mut neg_sum, mut correct) = (None::<Tensor>, 0f64, 0f64, 0usize);
     for idx in groups.values() {
         let g = idx.len();
-        let pick = |all: &[Tensor]| -> Vec<Tensor> { idx.iter().map(|&i| all[i].clone()).collect() };
-        let positives: Vec<Tensor> = idx.iter().map(|&i| positive_tokens.get(i)).collect::<candle_core::Result<_>>()?;
-        let images = Tensor::cat(&[Tensor::stack(&pick(&anchor_tokens), 0)?, Tensor::stack(&positives, 0)?, Tensor::stack(&pick(&negative_tokens), 0)?], 0)?;
-        let texts: Vec<&str> = (0..3).flat_map(|_| idx.iter().map(|&i| triplets[i].instruction.as_str())).collect();
-        let text = lm.embed(&tokens_tensor(inputs, texts.into_iter())?)?.to_dtype(images.dtype())?;
+        let pick =
+            |all: &[Tensor]| -> Vec<Tensor> { idx.iter().map(|&i| all[i].clone()).collect() };
+        let positives: Vec<Tensor> = idx
+            .iter()
+            .map(|&i| positive_tokens.get(i))
+            .collect::<candle_core::Result<_>>()?;
+        let images = Tensor::cat(
+            &[
+                Tensor::stack(&pick(&anchor_tokens), 0)?,
+                Tensor::stack(&positives, 0)?,
+                Tensor::stack(&pick(&negative_tokens), 0)?,
+            ],
+            0,
+        )?;
+        let texts: Vec<&str> = (0..3)
+            .flat_map(|_| idx.iter().map(|&i| triplets[i].instruction.as_str()))
+            .collect();
+        let text = lm
+            .embed(&tokens_tensor(inputs, texts.into_iter())?)?
+            .to_dtype(images.dtype())?;
         let mt = backbone.moment_tokens();
         let (rows, d) = mt.dims2()?;
         let moments_in = mt.unsqueeze(0)?.expand((3 * g, rows, d))?;
         let out = lm.forward_embeds(&Tensor::cat(&[&images, &text, &moments_in], 1)?)?;
         let len = out.dim(1)?;
         let z = projector.forward(&out.narrow(1, len - n_m, n_m)?)?;
-        let (za, zp, zn) = (z.narrow(0, 0, g)?, z.narrow(0, g, g)?, z.narrow(0, 2 * g, g)?);
+        let (za, zp, zn) = (
+            z.narrow(0, 0, g)?,
+            z.narrow(0, g, g)?,
+            z.narrow(0, 2 * g, g)?,
+        );
         let pos = (&za * &zp)?.sum(D::Minus1)?;
         let neg = (&za * &zn)?.sum(D::Minus1)?;
         let diff = ((&neg - &pos)? * (1.0 / TCL_TEMPERATURE))?;
@@ -419,7 +589,11 @@ fn tcl_loss(
     let loss = total.ok_or_else(|| TrainError::Invalid("empty TCL batch".into()))?;
     Ok(StepLoss {
         loss,
-        metrics: vec![("pos_sim", pos_sum / n), ("neg_sim", neg_sum / n), ("accuracy", correct as f64 / n)],
+        metrics: vec![
+            ("pos_sim", pos_sum / n),
+            ("neg_sim", neg_sum / n),
+            ("accuracy", correct as f64 / n),
+        ],
     })
 }
 
@@ -434,7 +608,11 @@ mod tests {
         // Beta(1.5, 1) has CDF x^1.5: P(β ≤ 0.5) = 0.354, so P(t ≥ (0.999 − 0.5)/0.999) is the same.
         let mut rng = step_rng(3, 0);
         let ts: Vec<f32> = (0..20000).map(|_| flow_time(rng.random::<f64>())).collect();
-        let above = ts.iter().filter(|&&t| t >= ((0.999 - 0.5) / 0.999) as f32).count() as f64 / ts.len() as f64;
+        let above = ts
+            .iter()
+            .filter(|&&t| t >= ((0.999 - 0.5) / 0.999) as f32)
+            .count() as f64
+            / ts.len() as f64;
         assert!((above - 0.5f64.powf(1.5)).abs() < 0.015, "{above}");
         assert!(ts.iter().all(|t| (0.0..=1.0).contains(t)));
         // Mean of β is 0.6, so mean t ≈ (0.999 − 0.6)/0.999.
@@ -452,10 +630,18 @@ mod tests {
             "action_head.vlln.weight",
             "action_head.moment_to_repr.0.weight",
         ];
-        let set = |stage| names.iter().map(|n| is_trainable(stage, n)).collect::<Vec<_>>();
+        let set = |stage| {
+            names
+                .iter()
+                .map(|n| is_trainable(stage, n))
+                .collect::<Vec<_>>()
+        };
         assert_eq!(set(Stage::Base), [true, true, true, false, true, false]);
         assert_eq!(set(Stage::Tcl), [true, false, false, false, false, true]);
         assert_eq!(set(Stage::Hamlet), [false, false, false, true, true, false]);
-        assert_eq!(set(Stage::Multiframe), [false, true, true, false, true, false]);
+        assert_eq!(
+            set(Stage::Multiframe),
+            [false, true, true, false, true, false]
+        );
     }
 }

@@ -19,14 +19,20 @@ use tokio::task::JoinHandle;
 /// The built-in model, built once per test binary.
 pub fn policy() -> Arc<Policy> {
     static POLICY: OnceLock<Arc<Policy>> = OnceLock::new();
-    POLICY.get_or_init(|| Arc::new(Policy::builtin(None).expect("built-in model loads"))).clone()
+    POLICY
+        .get_or_init(|| Arc::new(Policy::builtin(None).expect("built-in model loads")))
+        .clone()
 }
 
 /// The real policy, each batch delayed first: keeps calls in flight long enough to observe.
 pub struct Slow(pub Arc<Policy>, pub Duration);
 
 impl BatchStep for Slow {
-    fn step_batch(&self, inputs: &[StepInput], memories: &mut [EpisodeMemory]) -> Result<Vec<StepOutput>, PolicyError> {
+    fn step_batch(
+        &self,
+        inputs: &[StepInput],
+        memories: &mut [EpisodeMemory],
+    ) -> Result<Vec<StepOutput>, PolicyError> {
         std::thread::sleep(self.1);
         self.0.step(inputs, memories)
     }
@@ -45,16 +51,32 @@ impl TestServer {
         Self::start_with(p.clone(), p, opts).await
     }
 
-    pub async fn start_with(policy: Arc<Policy>, model: Arc<dyn BatchStep>, opts: ServerOptions) -> TestServer {
+    pub async fn start_with(
+        policy: Arc<Policy>,
+        model: Arc<dyn BatchStep>,
+        opts: ServerOptions,
+    ) -> TestServer {
         let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
         let metrics_listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = listener.local_addr().unwrap();
         let metrics_addr = metrics_listener.local_addr().unwrap();
         let (tx, rx) = oneshot::channel::<()>();
-        let handle = tokio::spawn(run_server_with(policy, model, opts, listener, metrics_listener, async {
-            let _ = rx.await;
-        }));
-        TestServer { addr, metrics_addr, shutdown: Some(tx), handle: Some(handle) }
+        let handle = tokio::spawn(run_server_with(
+            policy,
+            model,
+            opts,
+            listener,
+            metrics_listener,
+            async {
+                let _ = rx.await;
+            },
+        ));
+        TestServer {
+            addr,
+            metrics_addr,
+            shutdown: Some(tx),
+            handle: Some(handle),
+        }
     }
 
     pub fn url(&self) -> String {
@@ -97,7 +119,11 @@ impl TestServer {
 pub async fn scrape(addr: std::net::SocketAddr, path: &str) -> String {
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
-    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: test\r\nConnection: close\r\n\r\n").as_bytes()).await.unwrap();
+    s.write_all(
+        format!("GET {path} HTTP/1.1\r\nHost: test\r\nConnection: close\r\n\r\n").as_bytes(),
+    )
+    .await
+    .unwrap();
     let mut out = String::new();
     s.read_to_string(&mut out).await.unwrap();
     out
@@ -106,13 +132,20 @@ pub async fn scrape(addr: std::net::SocketAddr, path: &str) -> String {
 /// The value of a metric line `name{labels} value` (labels exactly as rendered), or 0.
 pub fn metric(text: &str, series: &str) -> f64 {
     text.lines()
-        .find_map(|l| l.strip_prefix(series).and_then(|rest| rest.strip_prefix(' ')).and_then(|v| v.trim().parse().ok()))
+        .find_map(|l| {
+            l.strip_prefix(series)
+                .and_then(|rest| rest.strip_prefix(' '))
+                .and_then(|v| v.trim().parse().ok())
+        })
         .unwrap_or(0.0)
 }
 
 /// Default options with a 5 s shutdown grace; tests shrink TTL, capacity and queue as needed.
 pub fn opts() -> ServerOptions {
-    ServerOptions { shutdown_grace: Duration::from_secs(5), ..ServerOptions::default() }
+    ServerOptions {
+        shutdown_grace: Duration::from_secs(5),
+        ..ServerOptions::default()
+    }
 }
 
 /// A deterministic observation for (seed): images and state differ for every seed.
@@ -129,10 +162,19 @@ pub fn frame(meta: &PolicyMetadata, seed: u64) -> Observation {
         .iter()
         .map(|c| {
             let n = (c.height * c.width * 3) as usize;
-            (c.name.clone(), raw_rgb8(c.height, c.width, (0..n).map(|_| (next() >> 24) as u8).collect()))
+            (
+                c.name.clone(),
+                raw_rgb8(
+                    c.height,
+                    c.width,
+                    (0..n).map(|_| (next() >> 24) as u8).collect(),
+                ),
+            )
         })
         .collect();
-    let state: Vec<f32> = (0..meta.state_dim).map(|_| ((next() >> 40) as f32 / (1u64 << 24) as f32) - 0.5).collect();
+    let state: Vec<f32> = (0..meta.state_dim)
+        .map(|_| ((next() >> 40) as f32 / (1u64 << 24) as f32) - 0.5)
+        .collect();
     observation(images, &state)
 }
 
