@@ -54,6 +54,31 @@ pub enum ModelCommand {
     CheckParity(ParityArgs),
     /// Copy a checkpoint with its weights stored in another dtype (f16/bf16 halve the file).
     Convert(ConvertArgs),
+    /// Feed recorded episodes to a checkpoint as a client would (one call per chunk) and report
+    /// how far its chunks are from the recorded actions, beside a mean-action baseline.
+    Replay(ReplayArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Checkpoint directory [default: the built-in model].
+    #[arg(long, env = "HAMLET_CHECKPOINT", value_name = "DIR")]
+    pub checkpoint: Option<PathBuf>,
+    /// Override the checkpoint's memory mode: hamlet, single_frame or multi_frame.
+    #[arg(long, env = "HAMLET_MEMORY_MODE")]
+    pub memory_mode: Option<crate::model::config::MemoryMode>,
+    /// LeRobot v2.1 dataset directories, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub data: Vec<PathBuf>,
+    /// First episode replayed in each dataset.
+    #[arg(long, default_value_t = 0)]
+    pub first_episode: usize,
+    /// Episodes replayed per dataset.
+    #[arg(long, default_value_t = 5)]
+    pub episodes: usize,
+    /// Also write the report as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -109,6 +134,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Model(ModelCommand::Info(args)) => model_info(args),
         Command::Model(ModelCommand::CheckParity(args)) => model_check_parity(args),
         Command::Model(ModelCommand::Convert(args)) => model_convert(args),
+        Command::Model(ModelCommand::Replay(args)) => model_replay(args),
         Command::Train { stage, args } => crate::train::run(stage, args),
         Command::Bench(cmd) => crate::bench::run(cmd),
     }
@@ -273,6 +299,25 @@ fn model_convert(args: ConvertArgs) -> anyhow::Result<()> {
         args.dtype,
         args.out.display()
     );
+    Ok(())
+}
+
+fn model_replay(args: ReplayArgs) -> anyhow::Result<()> {
+    use crate::train::replay::{load_and_replay, render, EpisodeRange};
+    let report = load_and_replay(
+        args.checkpoint.as_deref(),
+        args.memory_mode,
+        &args.data,
+        EpisodeRange {
+            first: args.first_episode,
+            count: args.episodes,
+        },
+    )?;
+    print!("{}", render(&report));
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
     Ok(())
 }
 

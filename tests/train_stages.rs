@@ -425,3 +425,68 @@ fn measure_steps_per_second() {
         println!("hamlet-tiny batch 16 | {}", r.summary());
     }
 }
+
+/// `hamlet model replay`: one call per chunk of every episode, each frame's recorded action
+/// compared once, and a mean-action baseline computed here independently from the parquet
+/// actions and the checkpoint's min-max statistics.
+#[test]
+fn replay_compares_every_recorded_action_once_beside_the_mean_action_baseline() {
+    use hamlet::train::replay::{load_and_replay, EpisodeRange};
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let report = load_and_replay(
+        Some(&init),
+        None,
+        &data,
+        EpisodeRange {
+            first: 0,
+            count: 10,
+        },
+    )
+    .expect("replay");
+    assert_eq!(report.memory_mode, "hamlet");
+    let stats = Checkpoint::load(&init).expect("load").stats;
+    let k = small_config().action_head.action_horizon;
+    for (d, path) in report.datasets.iter().zip(&data) {
+        let ds = LeRobotDataset::open(path).expect("open");
+        let lens: Vec<usize> = ds.episodes().iter().map(|e| e.len()).collect();
+        assert_eq!(d.episodes, lens.len());
+        assert_eq!(d.calls, lens.iter().map(|n| n.div_ceil(k)).sum::<usize>());
+        // Normalize by hand: 2·(x − min)/(max − min) − 1 per dimension.
+        let (lo, hi) = (&stats.action.min, &stats.action.max);
+        let rows: Vec<Vec<f64>> = ds
+            .episodes()
+            .iter()
+            .flat_map(|e| e.actions().chunks(4).map(|r| r.to_vec()).collect::<Vec<_>>())
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .map(|(i, &x)| {
+                        let span = (hi[i] - lo[i]) as f64;
+                        if span == 0.0 {
+                            0.0
+                        } else {
+                            2.0 * (x - lo[i]) as f64 / span - 1.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let n = rows.len() as f64;
+        let mean: Vec<f64> = (0..4).map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / n).collect();
+        let baseline = rows
+            .iter()
+            .flat_map(|r| r.iter().zip(&mean).map(|(x, m)| (x - m).abs()))
+            .sum::<f64>()
+            / (4.0 * n);
+        assert!(
+            (d.error.mean_action_baseline - baseline).abs() < 1e-5,
+            "{}: baseline {} vs {baseline} computed here",
+            path.display(),
+            d.error.mean_action_baseline
+        );
+        assert_eq!(d.error.per_dim.len(), 4);
+        assert!(d.error.mean_abs.is_finite() && d.error.mean_abs > 0.0);
+    }
+}

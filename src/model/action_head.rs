@@ -21,7 +21,9 @@ use candle_core::{DType, Device, Module, Result, Tensor, D};
 use candle_nn::{Init, VarBuilder};
 
 use super::config::ActionHeadConfig;
-use super::nn::{attention, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear, INIT_STD};
+use super::nn::{
+    attention, fan_in_init, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear, INIT_STD,
+};
 
 /// diffusers' LayerNorm default inside the transformer blocks (`norm_eps`).
 const BLOCK_NORM_EPS: f64 = 1e-5;
@@ -44,14 +46,7 @@ struct CategoryLinear {
 
 impl CategoryLinear {
     fn new(embodiments: usize, in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Self> {
-        let w = vb.get_with_hints(
-            (embodiments, in_dim, out_dim),
-            "W",
-            Init::Randn {
-                mean: 0.0,
-                stdev: INIT_STD,
-            },
-        )?;
+        let w = vb.get_with_hints((embodiments, in_dim, out_dim), "W", fan_in_init(in_dim))?;
         let b = vb.get_with_hints((embodiments, out_dim), "b", Init::Const(0.0))?;
         Ok(CategoryLinear {
             w,
@@ -844,7 +839,10 @@ mod tests {
             &state.narrow(0, 0, 1)?,
             &noise.narrow(0, 0, 1)?,
         )?;
-        assert!(max_abs_diff(&first, &out.narrow(0, 0, 1)?)? < 1e-5);
+        // Equal up to f32 rounding, which differs between batch shapes (relative 1e-5).
+        let scale = out.abs()?.max_all()?.to_scalar::<f32>()?.max(1.0);
+        let diff = max_abs_diff(&first, &out.narrow(0, 0, 1)?)?;
+        assert!(diff < 1e-5 * scale, "row 0 alone vs in a batch: {diff} (scale {scale})");
         Ok(())
     }
 

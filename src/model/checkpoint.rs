@@ -29,8 +29,16 @@ pub const WEIGHTS_INDEX_FILE: &str = "model.safetensors.index.json";
 pub const TOKENIZER_FILE: &str = "tokenizer.json";
 pub const STATS_FILE: &str = "stats.json";
 
-/// Seed of the built-in random-init model.
-pub const BUILTIN_SEED: u64 = 0;
+/// The name the built-in model's files are reported under in errors and metadata.
+pub const BUILTIN_NAME: &str = "<built-in hamlet-tiny>";
+
+/// The files of the built-in default model (see [`Checkpoint::builtin`]).
+mod builtin {
+    pub const CONFIG: &str = include_str!("builtin/config.json");
+    pub const WEIGHTS: &[u8] = include_bytes!("builtin/model.safetensors");
+    pub const TOKENIZER: &[u8] = include_bytes!("builtin/tokenizer.json");
+    pub const STATS: &str = include_str!("builtin/stats.json");
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -84,9 +92,27 @@ impl Checkpoint {
     /// happens when the model is built over [`Checkpoint::var_builder`].
     pub fn load(dir: &Path) -> Result<Self, CheckpointError> {
         let config_path = dir.join(CONFIG_FILE);
-        let text = std::fs::read_to_string(&config_path).map_err(io_err(&config_path))?;
+        let config = std::fs::read_to_string(&config_path).map_err(io_err(&config_path))?;
+        let tensors = load_tensors(dir)?;
+        let tok_path = dir.join(TOKENIZER_FILE);
+        let tokenizer = std::fs::read(&tok_path).map_err(io_err(&tok_path))?;
+        let stats_path = dir.join(STATS_FILE);
+        let stats = std::fs::read_to_string(&stats_path).map_err(io_err(&stats_path))?;
+        Self::from_parts(dir, &config, tensors, &tokenizer, &stats)
+    }
+
+    /// Parses and cross-checks the files of a checkpoint read from `dir` (a directory, or the
+    /// name the built-in model's files are reported under).
+    fn from_parts(
+        dir: &Path,
+        config_text: &str,
+        tensors: HashMap<String, Tensor>,
+        tokenizer_json: &[u8],
+        stats_text: &str,
+    ) -> Result<Self, CheckpointError> {
+        let config_path = dir.join(CONFIG_FILE);
         let config: PolicyConfig =
-            serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
+            serde_json::from_str(config_text).map_err(|e| CheckpointError::Parse {
                 path: config_path.clone(),
                 what: "policy config",
                 message: e.to_string(),
@@ -98,11 +124,8 @@ impl Checkpoint {
                 message,
             })?;
 
-        let tensors = load_tensors(dir)?;
-
         let tok_path = dir.join(TOKENIZER_FILE);
-        let tok_bytes = std::fs::read(&tok_path).map_err(io_err(&tok_path))?;
-        let tokenizer = InstructionTokenizer::from_json_bytes(&tok_bytes).map_err(|e| {
+        let tokenizer = InstructionTokenizer::from_json_bytes(tokenizer_json).map_err(|e| {
             CheckpointError::Parse {
                 path: tok_path.clone(),
                 what: "tokenizer (Hugging Face tokenizer.json)",
@@ -121,8 +144,7 @@ impl Checkpoint {
         }
 
         let stats_path = dir.join(STATS_FILE);
-        let stats_text = std::fs::read_to_string(&stats_path).map_err(io_err(&stats_path))?;
-        let stats = Stats::from_json(&stats_text).map_err(|e| CheckpointError::Parse {
+        let stats = Stats::from_json(stats_text).map_err(|e| CheckpointError::Parse {
             path: stats_path.clone(),
             what: "normalization statistics file",
             message: e.to_string(),
@@ -246,10 +268,26 @@ impl Checkpoint {
         })
     }
 
-    /// The built-in default model of `hamlet serve`: a seeded random-init `hamlet-tiny` for
-    /// the simulator's embodiment (its actions are untrained).
+    /// The built-in default model of `hamlet serve`: the trained hamlet-tiny HAMLET checkpoint
+    /// for the simulator's embodiment, compiled into the binary from `src/model/builtin/`
+    /// (weights stored as f16, loaded as f32). How it was trained: `src/model/builtin/README.md`.
     pub fn builtin() -> Result<Self, CheckpointError> {
-        Self::random_init(&PolicyConfig::tiny(), BUILTIN_SEED)
+        let name = Path::new(BUILTIN_NAME);
+        let weights = name.join(WEIGHTS_FILE);
+        let loaded = candle_core::safetensors::load_buffer(builtin::WEIGHTS, &Device::Cpu)
+            .map_err(|e| CheckpointError::Parse {
+                path: weights.clone(),
+                what: "safetensors file",
+                message: e.to_string(),
+            })?;
+        let tensors = to_f32(loaded, &weights)?;
+        Self::from_parts(
+            name,
+            builtin::CONFIG,
+            tensors,
+            builtin::TOKENIZER,
+            builtin::STATS,
+        )
     }
 
     /// Number of f32 values stored.
@@ -310,21 +348,34 @@ fn load_tensors(dir: &Path) -> Result<HashMap<String, Tensor>, CheckpointError> 
                 message: e.to_string(),
             }
         })?;
-        for (name, t) in loaded {
+        tensors.extend(to_f32(loaded, &file)?);
+    }
+    Ok(tensors)
+}
+
+/// Converts stored f16/bf16/f64 tensors to the f32 the model computes in.
+fn to_f32(
+    loaded: HashMap<String, Tensor>,
+    file: &Path,
+) -> Result<HashMap<String, Tensor>, CheckpointError> {
+    loaded
+        .into_iter()
+        .map(|(name, t)| {
             let t = match t.dtype() {
                 DType::F32 => t,
                 DType::F16 | DType::BF16 | DType::F64 => t.to_dtype(DType::F32)?,
                 other => {
                     return Err(CheckpointError::Invalid {
-                        path: file.clone(),
-                        message: format!("tensor `{name}` has dtype {other:?}; expected a float type (f32, f16, bf16)"),
+                        path: file.to_path_buf(),
+                        message: format!(
+                            "tensor `{name}` has dtype {other:?}; expected a float type (f32, f16, bf16)"
+                        ),
                     })
                 }
             };
-            tensors.insert(name, t);
-        }
-    }
-    Ok(tensors)
+            Ok((name, t))
+        })
+        .collect()
 }
 
 /// A VarBuilder over `tensors` in which every request must name a stored tensor of exactly the
@@ -529,18 +580,24 @@ mod tests {
         let name = "memory_transformer.blocks.0.attn.q_proj.weight";
         assert_eq!(bytes(&a.tensors[name]), bytes(&b.tensors[name]));
         assert_ne!(bytes(&a.tensors[name]), bytes(&c.tensors[name]));
-        // Init hints are honoured: norms start at one, Linear weights at std 0.02.
+        // Init hints are honoured: norms start at one, the memory module's Linear weights at
+        // std 0.02 (the authors' init), other Linear weights at std 1/√fan_in.
         let norm = a.tensors["memory_transformer.final_norm.weight"]
             .to_vec1::<f32>()
             .unwrap();
         assert!(norm.iter().all(|v| *v == 1.0));
-        let w = a.tensors[name]
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
-        let std = (w.iter().map(|v| v * v).sum::<f32>() / w.len() as f32).sqrt();
-        assert!((std - 0.02).abs() < 0.002, "std {std}");
+        let rms = |name: &str| {
+            let w = a.tensors[name].flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            (w.iter().map(|v| v * v).sum::<f32>() / w.len() as f32).sqrt()
+        };
+        let std = rms(name);
+        assert!((std - 0.02).abs() < 0.002, "memory std {std}");
+        let cfg = PolicyConfig::tiny();
+        let fan_in = cfg.action_head.dit_inner_dim() as f32;
+        let dit = "action_head.model.transformer_blocks.1.attn1.to_q.weight";
+        let std = rms(dit);
+        let want = 1.0 / fan_in.sqrt();
+        assert!((std - want).abs() < 0.1 * want, "{dit}: std {std}, want {want}");
     }
 
     #[test]

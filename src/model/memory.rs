@@ -12,7 +12,7 @@ use candle_nn::VarBuilder;
 use super::config::{MemoryConfig, MemoryMask};
 use super::nn::{
     apply_rope, attention, causal_mask, merge_heads, rope_tables, split_heads, Linear, RmsEps,
-    RmsNorm, SwiGlu, MASKED,
+    RmsNorm, SwiGlu, INIT_STD, MASKED,
 };
 
 /// Multi-head self-attention without biases; RoPE is applied to q and k with the caller's tables.
@@ -28,10 +28,10 @@ struct Attention {
 impl Attention {
     fn new(dim: usize, heads: usize, vb: VarBuilder) -> Result<Self> {
         Ok(Attention {
-            q_proj: Linear::new(dim, dim, false, vb.pp("q_proj"))?,
-            k_proj: Linear::new(dim, dim, false, vb.pp("k_proj"))?,
-            v_proj: Linear::new(dim, dim, false, vb.pp("v_proj"))?,
-            o_proj: Linear::new(dim, dim, false, vb.pp("o_proj"))?,
+            q_proj: Linear::with_std(dim, dim, false, INIT_STD, vb.pp("q_proj"))?,
+            k_proj: Linear::with_std(dim, dim, false, INIT_STD, vb.pp("k_proj"))?,
+            v_proj: Linear::with_std(dim, dim, false, INIT_STD, vb.pp("v_proj"))?,
+            o_proj: Linear::with_std(dim, dim, false, INIT_STD, vb.pp("o_proj"))?,
             heads,
         })
     }
@@ -62,7 +62,7 @@ impl Block {
             attn_norm: RmsNorm::new(dim, eps, vb.pp("attn_norm"))?,
             attn: Attention::new(dim, cfg.num_heads, vb.pp("attn"))?,
             ffn_norm: RmsNorm::new(dim, eps, vb.pp("ffn_norm"))?,
-            ffn: SwiGlu::new(dim, cfg.ffn_dim, vb.pp("ffn"))?,
+            ffn: SwiGlu::with_std(dim, cfg.ffn_dim, INIT_STD, vb.pp("ffn"))?,
         })
     }
 

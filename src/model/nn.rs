@@ -7,11 +7,27 @@
 use candle_core::{DType, Device, Module, Result, Tensor, D};
 use candle_nn::{Init, VarBuilder};
 
-/// Standard deviation of GR00T/HAMLET's Linear init, N(0, 0.02).
+/// Standard deviation of the memory module's Linear init, N(0, 0.02), as the HAMLET authors
+/// initialise it (and of embeddings: positions, future tokens).
 pub const INIT_STD: f64 = 0.02;
 
-/// `y = x Wᵀ + b` with `W` [out, in] (PyTorch layout), initialised N(0, 0.02) and zero bias when
-/// the builder creates weights.
+/// The init of a freshly created Linear weight with `fan_in` inputs: N(0, 1/fan_in) (LeCun).
+///
+/// Why not GR00T's N(0, 0.02) everywhere: at GR00T's widths (1024–2048) 0.02·√fan_in ≈ 0.7–0.9
+/// keeps activations at scale, but at hamlet-tiny's widths (32–512) it shrinks them ×0.1–0.5
+/// per layer. The action path (action encoder: 3 layers, DiT, output projection, decoder: 2
+/// layers) then starts ~10⁻⁴ of its input scale and trains very slowly: a base run from
+/// N(0, 0.02) needed ~2000 steps to reach the loss of ignoring the observation. Scaling by the
+/// fan-in keeps every layer's output at its input's scale whatever the width.
+pub fn fan_in_init(fan_in: usize) -> Init {
+    Init::Randn {
+        mean: 0.0,
+        stdev: 1.0 / (fan_in.max(1) as f64).sqrt(),
+    }
+}
+
+/// `y = x Wᵀ + b` with `W` [out, in] (PyTorch layout). When the builder creates the weights,
+/// `W` starts at [`fan_in_init`] (or an explicit N(0, std)) and the bias at zero.
 #[derive(Debug, Clone)]
 pub struct Linear {
     weight: Tensor,
@@ -20,14 +36,32 @@ pub struct Linear {
 
 impl Linear {
     pub fn new(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
-        let weight = vb.get_with_hints(
-            (out_dim, in_dim),
-            "weight",
-            Init::Randn {
-                mean: 0.0,
-                stdev: INIT_STD,
-            },
-        )?;
+        Self::with_init(in_dim, out_dim, bias, fan_in_init(in_dim), vb)
+    }
+
+    /// A Linear whose fresh weight is drawn from N(0, std²).
+    pub fn with_std(
+        in_dim: usize,
+        out_dim: usize,
+        bias: bool,
+        std: f64,
+        vb: VarBuilder,
+    ) -> Result<Self> {
+        let init = Init::Randn {
+            mean: 0.0,
+            stdev: std,
+        };
+        Self::with_init(in_dim, out_dim, bias, init, vb)
+    }
+
+    fn with_init(
+        in_dim: usize,
+        out_dim: usize,
+        bias: bool,
+        init: Init,
+        vb: VarBuilder,
+    ) -> Result<Self> {
+        let weight = vb.get_with_hints((out_dim, in_dim), "weight", init)?;
         let bias = if bias {
             Some(vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?)
         } else {
@@ -90,6 +124,15 @@ impl SwiGlu {
             gate_proj: Linear::new(dim, ffn_dim, false, vb.pp("gate_proj"))?,
             up_proj: Linear::new(dim, ffn_dim, false, vb.pp("up_proj"))?,
             down_proj: Linear::new(ffn_dim, dim, false, vb.pp("down_proj"))?,
+        })
+    }
+
+    /// Fresh weights drawn from N(0, std²) (the memory module's init).
+    pub fn with_std(dim: usize, ffn_dim: usize, std: f64, vb: VarBuilder) -> Result<Self> {
+        Ok(SwiGlu {
+            gate_proj: Linear::with_std(dim, ffn_dim, false, std, vb.pp("gate_proj"))?,
+            up_proj: Linear::with_std(dim, ffn_dim, false, std, vb.pp("up_proj"))?,
+            down_proj: Linear::with_std(ffn_dim, dim, false, std, vb.pp("down_proj"))?,
         })
     }
 }

@@ -10,7 +10,9 @@ use candle_core::{bail, Module, Result, Tensor};
 use candle_nn::{Init, VarBuilder};
 
 use super::config::VisionConfig;
-use super::nn::{attention, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear, INIT_STD};
+use super::nn::{
+    attention, fan_in_init, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear, INIT_STD,
+};
 
 /// Patch embedding: a `Conv2d(3, d_v, kernel = stride = p)` plus a learned position per patch.
 #[derive(Debug, Clone)]
@@ -28,14 +30,7 @@ impl Embeddings {
     fn new(cfg: &VisionConfig, vb: VarBuilder) -> Result<Self> {
         let (d, p) = (cfg.hidden_size, cfg.patch_size);
         let pe = vb.pp("patch_embedding");
-        let weight = pe.get_with_hints(
-            (d, 3, p, p),
-            "weight",
-            Init::Randn {
-                mean: 0.0,
-                stdev: INIT_STD,
-            },
-        )?;
+        let weight = pe.get_with_hints((d, 3, p, p), "weight", fan_in_init(3 * p * p))?;
         let patch_bias = pe.get_with_hints(d, "bias", Init::Const(0.0))?;
         let position = vb.pp("position_embedding").get_with_hints(
             (cfg.patches_per_image(), d),

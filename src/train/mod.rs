@@ -17,6 +17,7 @@
 pub mod cache;
 pub mod optim;
 pub mod params;
+pub mod replay;
 pub mod stages;
 
 use std::collections::{BTreeMap, HashMap};
