@@ -4,18 +4,24 @@
 # policy and evaluate it over gRPC, then write docs/results/history-tasks.{md,json}.
 #
 # Usage (from the repository root):  bash docs/results/reproduce.sh
-# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 BASE_STEPS=3000 STAGE_STEPS=2000
-#   TCL_STEPS=500 BATCH=16 LR=1e-3 THREADS=1 WORK=runs/history-tasks
+# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 BASE_STEPS=9000 STAGE_STEPS=3000
+#   TCL_STEPS=300 MULTIFRAME_STEPS=$STAGE_STEPS BATCH=16 LR=1e-3 THREADS=1 JOBS=2
+#   WORK=runs/history-tasks
 #   OUT=docs/results/history-tasks (where the .md/.json go; point it elsewhere for a smoke run)
+# JOBS=2 runs independent stages (and evaluations) two at a time, each on THREADS threads:
+# after base, the two HAMLET runs (w/o TCL, then TCL + HAMLET) beside the multi-frame baseline.
+# An interrupted run continues where it stopped (every stage resumes from its checkpoint).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 EPISODES=${EPISODES:-50}
 TRIALS=${TRIALS:-50}
 SEED=${SEED:-0}
-BASE_STEPS=${BASE_STEPS:-3000}
-STAGE_STEPS=${STAGE_STEPS:-2000}
-TCL_STEPS=${TCL_STEPS:-500}
+BASE_STEPS=${BASE_STEPS:-9000}
+STAGE_STEPS=${STAGE_STEPS:-3000}
+TCL_STEPS=${TCL_STEPS:-300}
+MULTIFRAME_STEPS=${MULTIFRAME_STEPS:-$STAGE_STEPS}
+JOBS=${JOBS:-2}
 BATCH=${BATCH:-16}
 LR=${LR:-1e-3}
 THREADS=${THREADS:-1}
@@ -52,22 +58,37 @@ done
 train() {  # train STAGE OUT STEPS [--init DIR]
   local stage=$1 out=$2 steps=$3; shift 3
   if [ -f "$out/trainer_state.json" ]; then
-    timed "train $stage -> $(basename "$out")" "$HAMLET" train "$stage" --data "$DATA" --out "$out" --resume --no-progress
+    timed "train $stage -> $(basename "$out")" "$HAMLET" train "$stage" --data "$DATA" --out "$out" --resume --threads "$THREADS" --no-progress
   else
     timed "train $stage -> $(basename "$out")" "$HAMLET" train "$stage" --data "$DATA" --out "$out" --steps "$steps" \
       --batch "$BATCH" --lr "$LR" --seed "$SEED" --threads "$THREADS" --no-progress "$@"
   fi
 }
 
-train base "$WORK/base" "$BASE_STEPS"
-train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base"
-train tcl "$WORK/tcl" "$TCL_STEPS" --init "$WORK/base"
-train hamlet "$WORK/hamlet" "$STAGE_STEPS" --init "$WORK/tcl"
-train multiframe "$WORK/multiframe" "$STAGE_STEPS" --init "$WORK/base"
+# pair A B: runs the two commands side by side when JOBS >= 2, else one after the other.
+pair() {
+  if [ "$JOBS" -ge 2 ]; then
+    "$1" & local a=$!
+    "$2" & local b=$!
+    wait "$a" && wait "$b"
+  else
+    "$1" && "$2"
+  fi
+}
 
-evaluate() {  # evaluate NAME CHECKPOINT: serve it on free ports, run every task, stop it
-  local name=$1 ckpt=$2 port=$((50200 + RANDOM % 500))
-  "$HAMLET" serve --checkpoint "$ckpt" --listen "127.0.0.1:$port" --metrics-listen "127.0.0.1:$((port + 1000))" \
+train base "$WORK/base" "$BASE_STEPS"
+no_tcl() { train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base"; }
+with_tcl() {
+  train tcl "$WORK/tcl" "$TCL_STEPS" --init "$WORK/base"
+  train hamlet "$WORK/hamlet" "$STAGE_STEPS" --init "$WORK/tcl"
+}
+hamlet_runs() { no_tcl && with_tcl; }
+multiframe() { train multiframe "$WORK/multiframe" "$MULTIFRAME_STEPS" --init "$WORK/base"; }
+pair hamlet_runs multiframe  # the multi-frame stage alone is about as long as both HAMLET runs
+
+evaluate() {  # evaluate NAME CHECKPOINT PORT: serve it on PORT (metrics PORT+1000), run every task, stop it
+  local name=$1 ckpt=$2 port=$3
+  RAYON_NUM_THREADS="$THREADS" "$HAMLET" serve --checkpoint "$ckpt" --listen "127.0.0.1:$port" --metrics-listen "127.0.0.1:$((port + 1000))" \
     > "$WORK/serve-$name.log" 2>&1 &
   local pid=$!
   timed "eval $name" "$PY" -m hamlet_client.eval --server "127.0.0.1:$port" --task all --trials "$TRIALS" \
@@ -75,10 +96,12 @@ evaluate() {  # evaluate NAME CHECKPOINT: serve it on free ports, run every task
   kill -TERM "$pid"; wait "$pid" || true
 }
 
-evaluate base "$WORK/base"
-evaluate multiframe "$WORK/multiframe"
-evaluate hamlet-no-tcl "$WORK/hamlet-no-tcl"
-evaluate hamlet "$WORK/hamlet"
+eval_base() { evaluate base "$WORK/base" 50211; }
+eval_multiframe() { evaluate multiframe "$WORK/multiframe" 50241; }
+eval_no_tcl() { evaluate hamlet-no-tcl "$WORK/hamlet-no-tcl" 50231; }
+eval_hamlet() { evaluate hamlet "$WORK/hamlet" 50221; }
+pair eval_base eval_hamlet
+pair eval_no_tcl eval_multiframe
 
 "$PY" docs/results/make_table.py --work "$WORK" --out "$OUT" \
   --runs "base=GR00T N1.5 (single frame)" "multiframe=Multi-frame (T=4)" \
