@@ -58,7 +58,7 @@ fn reads_a_recorded_dataset() {
     // the recorder's per-episode statistics agree with ours
     let text = std::fs::read_to_string(out.join("meta/episodes_stats.jsonl")).unwrap();
     let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
-    let ours = compute_stats(&[d.clone()]).unwrap();
+    let ours = compute_stats(std::slice::from_ref(&d)).unwrap();
     let ep0 = hamlet::data::feature_stats(
         (0..d.episodes()[0].len()).map(|f| d.episodes()[0].state(f)),
         d.state_dim(),

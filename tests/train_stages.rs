@@ -458,7 +458,12 @@ fn replay_compares_every_recorded_action_once_beside_the_mean_action_baseline() 
         let rows: Vec<Vec<f64>> = ds
             .episodes()
             .iter()
-            .flat_map(|e| e.actions().chunks(4).map(|r| r.to_vec()).collect::<Vec<_>>())
+            .flat_map(|e| {
+                e.actions()
+                    .chunks(4)
+                    .map(|r| r.to_vec())
+                    .collect::<Vec<_>>()
+            })
             .map(|r| {
                 r.iter()
                     .enumerate()
@@ -474,7 +479,9 @@ fn replay_compares_every_recorded_action_once_beside_the_mean_action_baseline() 
             })
             .collect();
         let n = rows.len() as f64;
-        let mean: Vec<f64> = (0..4).map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / n).collect();
+        let mean: Vec<f64> = (0..4)
+            .map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / n)
+            .collect();
         let baseline = rows
             .iter()
             .flat_map(|r| r.iter().zip(&mean).map(|(x, m)| (x - m).abs()))

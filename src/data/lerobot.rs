@@ -1165,7 +1165,7 @@ mod tests {
         let img = d.image(1, 1, 9).unwrap();
         assert_eq!(img.dimensions(), (64, 64));
         assert_eq!(img.get_pixel(0, 0).0, [9, 1, 1]);
-        assert_eq!(img.get_pixel(3, 2).0, [12, 8, ((9 * 3 + 50) % 256) as u8]);
+        assert_eq!(img.get_pixel(3, 2).0, [12, 8, (9 * 3 + 50) as u8]);
     }
 
     #[test]

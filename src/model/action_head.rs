@@ -370,7 +370,7 @@ impl ActionHead {
                 cfg.input_embedding_dim
             );
         }
-        if cfg.dit_heads == 0 || vl_dim % cfg.dit_heads != 0 {
+        if cfg.dit_heads == 0 || !vl_dim.is_multiple_of(cfg.dit_heads) {
             candle_core::bail!(
                 "action_head: VL width {vl_dim} must split into action_head.dit_heads {} heads for the VL self-attention",
                 cfg.dit_heads
@@ -382,7 +382,7 @@ impl ActionHead {
                 cfg.timestep_channels
             );
         }
-        if cfg.input_embedding_dim % 2 != 0 {
+        if !cfg.input_embedding_dim.is_multiple_of(2) {
             candle_core::bail!(
                 "action_head.input_embedding_dim {} must be even (action-time sinusoid)",
                 cfg.input_embedding_dim
@@ -842,7 +842,10 @@ mod tests {
         // Equal up to f32 rounding, which differs between batch shapes (relative 1e-5).
         let scale = out.abs()?.max_all()?.to_scalar::<f32>()?.max(1.0);
         let diff = max_abs_diff(&first, &out.narrow(0, 0, 1)?)?;
-        assert!(diff < 1e-5 * scale, "row 0 alone vs in a batch: {diff} (scale {scale})");
+        assert!(
+            diff < 1e-5 * scale,
+            "row 0 alone vs in a batch: {diff} (scale {scale})"
+        );
         Ok(())
     }
 

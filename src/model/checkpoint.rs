@@ -587,7 +587,11 @@ mod tests {
             .unwrap();
         assert!(norm.iter().all(|v| *v == 1.0));
         let rms = |name: &str| {
-            let w = a.tensors[name].flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            let w = a.tensors[name]
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
             (w.iter().map(|v| v * v).sum::<f32>() / w.len() as f32).sqrt()
         };
         let std = rms(name);
@@ -597,7 +601,10 @@ mod tests {
         let dit = "action_head.model.transformer_blocks.1.attn1.to_q.weight";
         let std = rms(dit);
         let want = 1.0 / fan_in.sqrt();
-        assert!((std - want).abs() < 0.1 * want, "{dit}: std {std}, want {want}");
+        assert!(
+            (std - want).abs() < 0.1 * want,
+            "{dit}: std {std}, want {want}"
+        );
     }
 
     #[test]

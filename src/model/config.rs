@@ -298,28 +298,28 @@ impl PolicyConfig {
         let e = &self.embodiment;
         let check = |ok: bool, msg: String| if ok { Ok(()) } else { Err(msg) };
         check(
-            v.patch_size > 0 && v.image_size % v.patch_size == 0,
+            v.patch_size > 0 && v.image_size.is_multiple_of(v.patch_size),
             format!(
                 "vision.image_size {} must be a multiple of vision.patch_size {}",
                 v.image_size, v.patch_size
             ),
         )?;
         check(
-            v.num_heads > 0 && v.hidden_size % v.num_heads == 0,
+            v.num_heads > 0 && v.hidden_size.is_multiple_of(v.num_heads),
             format!(
                 "vision.hidden_size {} must be divisible by vision.num_heads {}",
                 v.hidden_size, v.num_heads
             ),
         )?;
         check(
-            l.num_kv_heads > 0 && l.num_heads % l.num_kv_heads == 0,
+            l.num_kv_heads > 0 && l.num_heads.is_multiple_of(l.num_kv_heads),
             format!(
                 "language.num_heads {} must be a multiple of language.num_kv_heads {}",
                 l.num_heads, l.num_kv_heads
             ),
         )?;
         check(
-            l.head_dim % 2 == 0,
+            l.head_dim.is_multiple_of(2),
             format!("language.head_dim {} must be even (RoPE)", l.head_dim),
         )?;
         check(
@@ -330,7 +330,7 @@ impl PolicyConfig {
             h.history_length > 0,
             "hamlet.history_length must be at least 1".into(),
         )?;
-        check(h.memory.num_heads > 0 && l.hidden_size % h.memory.num_heads == 0 && (l.hidden_size / h.memory.num_heads) % 2 == 0,
+        check(h.memory.num_heads > 0 && l.hidden_size.is_multiple_of(h.memory.num_heads) && (l.hidden_size / h.memory.num_heads).is_multiple_of(2),
             format!("language.hidden_size {} must split into hamlet.memory.num_heads {} heads of even width", l.hidden_size, h.memory.num_heads))?;
         check(
             e.state_dim <= a.max_state_dim,

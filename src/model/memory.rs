@@ -89,7 +89,10 @@ pub struct MemoryModule {
 impl MemoryModule {
     /// `vb` at `memory_transformer`; `dim` is the backbone feature width d.
     pub fn new(cfg: &MemoryConfig, dim: usize, vb: VarBuilder) -> Result<Self> {
-        if cfg.num_heads == 0 || dim % cfg.num_heads != 0 || (dim / cfg.num_heads) % 2 != 0 {
+        if cfg.num_heads == 0
+            || !dim.is_multiple_of(cfg.num_heads)
+            || !(dim / cfg.num_heads).is_multiple_of(2)
+        {
             candle_core::bail!(
                 "memory_transformer: feature width {dim} must split into hamlet.memory.num_heads {} heads of even width (RoPE)",
                 cfg.num_heads
@@ -166,7 +169,7 @@ impl MemoryModule {
     /// so that tokens of one step are position-equivalent and only the step offset matters.
     pub fn timestep_positions(steps: usize, moment_tokens: usize) -> Vec<u32> {
         (0..steps as u32)
-            .flat_map(|t| std::iter::repeat(t).take(moment_tokens))
+            .flat_map(|t| std::iter::repeat_n(t, moment_tokens))
             .collect()
     }
 

@@ -1,7 +1,7 @@
 //! The policy in candle: GR00T N1.5's structure (SigLIP vision, Qwen3 language model, flow-matching
 //! DiT action head) with HAMLET's moment tokens and memory module, under GR00T's weight names.
 //!
-//! - [`config`]: `config.json`.
+//! - [`config`], the model configuration (`config.json`).
 //! - [`nn`]: small shared layers (RMSNorm, RoPE, attention helpers).
 //! - [`vision`], [`language`], [`backbone`]: images + instruction + moment tokens → features.
 //! - [`memory`]: the memory module over the last T steps' moment outputs.

@@ -192,7 +192,10 @@ fn normalized_mean_action(policy: &Policy, ds: &LeRobotDataset) -> Vec<f32> {
     let mut n = 0usize;
     for ep in ds.episodes() {
         for row in ep.actions().chunks(a) {
-            for (s, &x) in sum.iter_mut().zip(policy.stats().normalize_action(row).iter()) {
+            for (s, &x) in sum
+                .iter_mut()
+                .zip(policy.stats().normalize_action(row).iter())
+            {
                 *s += x as f64;
             }
             n += 1;
