@@ -359,12 +359,7 @@ pub fn fmt_ratio(r: Option<f64>) -> String {
 /// numbers were taken.
 pub fn render_markdown(r: &EfficiencyReport) -> String {
     let mut s = String::new();
-    let largest = r
-        .rows
-        .iter()
-        .filter_map(|row| row.peak_bytes.map(|p| p.median))
-        .fold(0.0, f64::max);
-    let unit = ByteUnit::for_largest(largest);
+    let unit = ByteUnit::for_peaks(r.rows.iter().map(|row| row.peak_bytes.map(|p| p.median)));
     let _ = writeln!(
         s,
         "### Efficiency: {} ({}), batch {}, on {}",

@@ -321,6 +321,11 @@ impl ByteUnit {
         }
     }
 
+    /// The unit for a column of peak-memory medians (rows without a measurement are skipped).
+    pub fn for_peaks(medians: impl IntoIterator<Item = Option<f64>>) -> Self {
+        Self::for_largest(medians.into_iter().flatten().fold(0.0, f64::max))
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             ByteUnit::KiB => "KiB",

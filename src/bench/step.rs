@@ -181,12 +181,7 @@ fn step_row(batch: usize, latency_ms: Summary, peak_bytes: Option<Summary>) -> S
 
 pub fn render_markdown(r: &StepReport) -> String {
     let mut s = String::new();
-    let largest = r
-        .rows
-        .iter()
-        .filter_map(|row| row.peak_bytes.map(|p| p.median))
-        .fold(0.0, f64::max);
-    let unit = ByteUnit::for_largest(largest);
+    let unit = ByteUnit::for_peaks(r.rows.iter().map(|row| row.peak_bytes.map(|p| p.median)));
     let _ = writeln!(
         s,
         "### Policy step: {} ({}), {} mode, history {}, on {}",

@@ -10,9 +10,7 @@ use candle_core::{bail, Module, Result, Tensor};
 use candle_nn::{Init, VarBuilder};
 
 use super::config::VisionConfig;
-use super::nn::{
-    attention, fan_in_init, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear, INIT_STD,
-};
+use super::nn::{attention, fan_in_init, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear};
 
 /// Patch embedding: a `Conv2d(3, d_v, kernel = stride = p)` plus a learned position per patch.
 #[derive(Debug, Clone)]
@@ -32,12 +30,15 @@ impl Embeddings {
         let pe = vb.pp("patch_embedding");
         let weight = pe.get_with_hints((d, 3, p, p), "weight", fan_in_init(3 * p * p))?;
         let patch_bias = pe.get_with_hints(d, "bias", Init::Const(0.0))?;
+        // SigLIP's own init, N(0, 1/d): at the scale of the patch embeddings (fan-in init), so
+        // a fresh model can tell patches apart by position from the first step. At 0.02 the
+        // position signal is ~3 % of a token and where an object is must be learned from scratch.
         let position = vb.pp("position_embedding").get_with_hints(
             (cfg.patches_per_image(), d),
             "weight",
             Init::Randn {
                 mean: 0.0,
-                stdev: INIT_STD,
+                stdev: 1.0 / (d as f64).sqrt(),
             },
         )?;
         Ok(Embeddings {
