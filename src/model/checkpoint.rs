@@ -608,6 +608,30 @@ mod tests {
     }
 
     #[test]
+    fn the_builtin_model_is_a_hamlet_checkpoint_for_the_simulator() {
+        let ckpt = Checkpoint::builtin().expect("the embedded files load");
+        assert_eq!(ckpt.config.memory_mode, crate::model::MemoryMode::Hamlet);
+        let cams: Vec<&str> = ckpt
+            .config
+            .embodiment
+            .cameras
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect();
+        assert_eq!(cams, ["table", "wrist"]);
+        for text in crate::model::config::SIM_INSTRUCTIONS {
+            assert!(
+                ckpt.tokenizer.encode(text).is_ok(),
+                "the built-in tokenizer cannot encode {text:?}"
+            );
+        }
+        // Trained statistics, not the identity of a fresh init: the sim's x lies in (0, 1).
+        let (lo, hi) = (ckpt.stats.state.min[0], ckpt.stats.state.max[0]);
+        assert!(0.0 < lo && lo < hi && hi < 1.0, "state x range [{lo}, {hi}]");
+        Policy::from_checkpoint(&ckpt, None).expect("the policy builds");
+    }
+
+    #[test]
     fn a_missing_tensor_is_named() {
         let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 0).unwrap();
         ckpt.tensors.remove("action_head.model.proj_out_2.weight");

@@ -178,6 +178,11 @@ pub struct TrainArgs {
     /// Continue the run saved in --out (starts afresh if there is none).
     #[arg(long, env = "HAMLET_TRAIN_RESUME")]
     pub resume: bool,
+    /// Also freeze every tensor whose name starts with one of these prefixes, comma-separated
+    /// (e.g. `backbone.` trains only the action head, as GR00T N1.5 fine-tunes with its VLM
+    /// frozen).
+    #[arg(long, env = "HAMLET_TRAIN_FREEZE", value_delimiter = ',')]
+    pub freeze: Vec<String>,
     /// Compute threads (default: candle's, RAYON_NUM_THREADS / CANDLE_NUM_THREADS or the core
     /// count). On a busy machine 1 can be faster: candle's element-wise pool spin-waits.
     #[arg(long, env = "HAMLET_TRAIN_THREADS")]
@@ -206,6 +211,7 @@ impl TrainArgs {
             checkpoint_every: 500,
             stop_at: None,
             resume: false,
+            freeze: Vec::new(),
             threads: None,
             no_progress: false,
         }
@@ -226,6 +232,9 @@ pub struct RunConfig {
     pub history_length: usize,
     pub data: Vec<PathBuf>,
     pub init: Option<PathBuf>,
+    /// Name prefixes frozen on top of the stage's own choice (`--freeze`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub freeze: Vec<String>,
 }
 
 /// One step of the loss history.
@@ -415,7 +424,9 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         &tokenizer_file,
     )?;
 
-    let params = Params::new(&ckpt.tensors, |name| is_trainable(stage, name))?;
+    let params = Params::new(&ckpt.tensors, |name| {
+        is_trainable(stage, name) && !run.freeze.iter().any(|p| name.starts_with(p.as_str()))
+    })?;
     let mut model = StageModel::build(stage, &cfg, &params)?;
     let mut opt = AdamW::new(params.trainable(), run.adamw)?;
     if resuming {
@@ -700,6 +711,7 @@ fn fresh_run(
         history_length,
         data: args.data.clone(),
         init: args.init.clone(),
+        freeze: args.freeze.clone(),
     };
     Ok((run, ckpt))
 }
