@@ -497,3 +497,35 @@ fn replay_compares_every_recorded_action_once_beside_the_mean_action_baseline() 
         assert!(d.error.mean_abs.is_finite() && d.error.mean_abs > 0.0);
     }
 }
+
+/// `--freeze backbone.`: the base stage trains the action head only; every backbone tensor is
+/// bit-exact afterwards, the head's moved, and the run records the prefixes for `--resume`.
+#[test]
+fn freeze_keeps_the_named_tensors_bit_exact() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let out = tmp.path().join("frozen");
+    let mut a = args(&data, out.clone(), 5, 4, 3e-3);
+    a.init = Some(init.clone());
+    a.freeze = vec!["backbone.".into()];
+    a.checkpoint_every = 0;
+    train(Stage::Base, &a).expect("train base with a frozen backbone");
+    let (before, after) = (tensors(&init), tensors(&out));
+    let (mut frozen, mut moved) = (0, 0);
+    for (name, t) in &before {
+        let same = bits(t) == bits(&after[name]);
+        if name.starts_with("backbone.") {
+            assert!(same, "{name} changed although frozen");
+            frozen += 1;
+        } else if name.starts_with("action_head.") && !name.contains("moment_to_repr") {
+            moved += usize::from(!same);
+        }
+    }
+    assert!(
+        frozen > 10 && moved > 10,
+        "{frozen} frozen, {moved} head tensors moved"
+    );
+    let state = TrainerState::load(&out).expect("state");
+    assert_eq!(state.run.freeze, vec!["backbone.".to_string()]);
+}

@@ -627,7 +627,10 @@ mod tests {
         }
         // Trained statistics, not the identity of a fresh init: the sim's x lies in (0, 1).
         let (lo, hi) = (ckpt.stats.state.min[0], ckpt.stats.state.max[0]);
-        assert!(0.0 < lo && lo < hi && hi < 1.0, "state x range [{lo}, {hi}]");
+        assert!(
+            0.0 < lo && lo < hi && hi < 1.0,
+            "state x range [{lo}, {hi}]"
+        );
         Policy::from_checkpoint(&ckpt, None).expect("the policy builds");
     }
 
