@@ -23,6 +23,7 @@ def main() -> None:
     ap.add_argument("--work", type=Path, required=True)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--runs", nargs="+", required=True, help="name=Label pairs, in table order")
+    ap.add_argument("--note", default="", help="a paragraph (Markdown) printed under the title")
     args = ap.parse_args()
 
     times = []
@@ -50,7 +51,10 @@ def main() -> None:
     head = "| Method | " + " | ".join(f"{t}: {PARTIAL[t]} | {t}: Success" for t in MAIN) + " | Avg. (3 tasks) | " \
         + f"{PROBE}: {PARTIAL[PROBE]} | {PROBE}: Success |"
     sep = "|" + "---|" * (2 + 2 * len(MAIN) + 2)
-    lines = ["# History-dependent tasks (the paper's Table 1, on the tabletop simulator)", "",
+    lines = ["# History-dependent tasks (the paper's Table 1, on the tabletop simulator)", ""]
+    if args.note:
+        lines += [args.note, ""]
+    lines += [
              "Success rates in %; each cell is over the number of trials given below, evaluated over gRPC",
              "against `hamlet serve --checkpoint …` with `python -m hamlet_client.eval`.", "", head, sep]
     for r in rows:
