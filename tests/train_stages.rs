@@ -529,3 +529,21 @@ fn freeze_keeps_the_named_tensors_bit_exact() {
     let state = TrainerState::load(&out).expect("state");
     assert_eq!(state.run.freeze, vec!["backbone.".to_string()]);
 }
+
+/// A `--freeze` prefix that matches no tensor is refused with a message naming it.
+#[test]
+fn a_freeze_prefix_that_matches_nothing_is_an_error() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let mut a = args(&data, tmp.path().join("typo"), 2, 2, 1e-3);
+    a.init = Some(init);
+    a.freeze = vec!["bakbone.".into()];
+    let err = train(Stage::Base, &a)
+        .expect_err("a typo must not train")
+        .to_string();
+    assert!(
+        err.contains("\"bakbone.\"") && err.contains("matches no tensor"),
+        "{err}"
+    );
+}

@@ -424,6 +424,17 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         &tokenizer_file,
     )?;
 
+    // A prefix that names no tensor is a typo, not a no-op.
+    if let Some(p) = run
+        .freeze
+        .iter()
+        .find(|p| !ckpt.tensors.keys().any(|n| n.starts_with(p.as_str())))
+    {
+        return Err(TrainError::Invalid(format!(
+            "--freeze {p:?} matches no tensor of the checkpoint (names start with e.g. \
+             `backbone.`, `backbone.eagle_model.vision_model.`, `action_head.`)"
+        )));
+    }
     let params = Params::new(&ckpt.tensors, |name| {
         is_trainable(stage, name) && !run.freeze.iter().any(|p| name.starts_with(p.as_str()))
     })?;
@@ -820,6 +831,11 @@ fn check_resume(
         "max-grad-norm",
         args.max_grad_norm.map(|v| v.to_string()),
         run.max_grad_norm.to_string(),
+    );
+    check(
+        "freeze",
+        (!args.freeze.is_empty()).then(|| args.freeze.join(",")),
+        run.freeze.join(","),
     );
     if stage.uses_history() {
         check(
