@@ -21,6 +21,7 @@ use candle_core::{DType, Device, Module, Result, Tensor, D};
 use candle_nn::{Init, VarBuilder};
 
 use super::config::ActionHeadConfig;
+use super::kernels::{add_trailing, expand_leading, repeat_rows};
 use super::nn::{
     attention, fan_in_init, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear, INIT_STD,
 };
@@ -75,7 +76,7 @@ impl CategoryLinear {
             .reshape((b * n, in_dim))?
             .matmul(&self.w.get(e)?)?
             .reshape((b, n, out_dim))?;
-        y.broadcast_add(&self.b.get(e)?)
+        add_trailing(&y, &self.b.get(e)?)
     }
 }
 
@@ -171,10 +172,12 @@ impl ActionEncoder {
     fn forward(&self, actions: &Tensor, buckets: &[f64], e: usize) -> Result<Tensor> {
         let (b, k, _) = actions.dims3()?;
         let a = self.w1.forward(actions, e)?;
-        let tau = action_time_features(buckets, self.width, a.dtype(), a.device())?
-            .unsqueeze(1)?
-            .broadcast_as((b, k, self.width))?;
-        let x = Tensor::cat(&[&a, &tau.contiguous()?], D::Minus1)?;
+        let tau = repeat_rows(
+            &action_time_features(buckets, self.width, a.dtype(), a.device())?,
+            k,
+        )?;
+        debug_assert_eq!(tau.dims(), &[b, k, self.width]);
+        let x = Tensor::cat(&[&a, &tau], D::Minus1)?;
         self.w3.forward(&self.w2.forward(&x, e)?.silu()?, e)
     }
 }
@@ -308,13 +311,10 @@ impl DitBlock {
     fn forward(&self, x: &Tensor, vl: &Tensor, silu_temb: &Tensor) -> Result<Tensor> {
         let dim = x.dim(D::Minus1)?;
         let mod_ = self.norm1_linear.forward(silu_temb)?;
-        let scale = mod_.narrow(1, 0, dim)?.unsqueeze(1)?;
-        let shift = mod_.narrow(1, dim, dim)?.unsqueeze(1)?;
-        let h = self
-            .norm
-            .forward(x)?
-            .broadcast_mul(&(scale + 1.0)?)?
-            .broadcast_add(&shift)?;
+        let tokens = x.dim(1)?;
+        let scale = repeat_rows(&(mod_.narrow(1, 0, dim)? + 1.0)?, tokens)?;
+        let shift = repeat_rows(&mod_.narrow(1, dim, dim)?, tokens)?;
+        let h = ((self.norm.forward(x)? * scale)? + shift)?;
         let attn = self
             .attn1
             .forward(&h, if self.cross { Some(vl) } else { None })?;
@@ -548,16 +548,10 @@ impl ActionHead {
             candle_core::bail!("VL features: expected batch {b}, found {:?}", vl.dims());
         }
         let state_tok = self.state_encoder.forward(&state.unsqueeze(1)?, e)?;
-        let action_tok = self
-            .action_encoder
-            .forward(x_t, buckets, e)?
-            .broadcast_add(&self.position_embedding.narrow(0, 0, k)?.unsqueeze(0)?)?;
-        let (f, emb) = self.future_tokens.dims2()?;
-        let future = self
-            .future_tokens
-            .unsqueeze(0)?
-            .broadcast_as((b, f, emb))?
-            .contiguous()?;
+        let action_tok = self.action_encoder.forward(x_t, buckets, e)?;
+        let action_tok = add_trailing(&action_tok, &self.position_embedding.narrow(0, 0, k)?)?;
+        let f = self.future_tokens.dim(0)?;
+        let future = expand_leading(&self.future_tokens, b)?;
         let tokens = Tensor::cat(&[&state_tok, &future, &action_tok], 1)?;
         let out = self.dit(&tokens, vl, buckets)?;
         let action_out = out.narrow(1, 1 + f, k)?;
@@ -583,13 +577,10 @@ impl ActionHead {
         let inner = self.cfg.dit_inner_dim();
         let mod_ = self.proj_out_1.forward(&silu_temb)?;
         // Unlike AdaLayerNorm, the output modulation is (shift, scale).
-        let shift = mod_.narrow(1, 0, inner)?.unsqueeze(1)?;
-        let scale = mod_.narrow(1, inner, inner)?.unsqueeze(1)?;
-        let h = self
-            .norm_out
-            .forward(&h)?
-            .broadcast_mul(&(scale + 1.0)?)?
-            .broadcast_add(&shift)?;
+        let tokens = h.dim(1)?;
+        let shift = repeat_rows(&mod_.narrow(1, 0, inner)?, tokens)?;
+        let scale = repeat_rows(&(mod_.narrow(1, inner, inner)? + 1.0)?, tokens)?;
+        let h = ((self.norm_out.forward(&h)? * scale)? + shift)?;
         self.proj_out_2.forward(&h)
     }
 

@@ -2,7 +2,8 @@
 //! DiT action head) with HAMLET's moment tokens and memory module, under GR00T's weight names.
 //!
 //! - [`config`], the model configuration (`config.json`).
-//! - [`nn`]: small shared layers (RMSNorm, RoPE, attention helpers).
+//! - [`nn`]: small shared layers (RMSNorm, RoPE, attention helpers); [`kernels`]: the two ops
+//!   whose candle autograd was too slow on CPU (tanh-GELU, leading-dimension broadcasts).
 //! - [`vision`], [`language`], [`backbone`]: images + instruction + moment tokens → features.
 //! - [`memory`]: the memory module over the last T steps' moment outputs.
 //! - [`action_head`]: flow-matching DiT that turns features and state into an action chunk.
@@ -14,6 +15,7 @@ pub mod action_head;
 pub mod backbone;
 pub mod checkpoint;
 pub mod config;
+pub mod kernels;
 pub mod language;
 pub mod memory;
 pub mod nn;

@@ -1,11 +1,14 @@
 //! Small layers shared by every part of the model.
 //!
-//! They are written with primitive tensor ops only (no fused custom kernels) so that the same
-//! code path trains with candle's autograd and serves; at `hamlet-tiny` size the fused kernels
-//! would not pay for a second code path.
+//! They are written with primitive tensor ops so that the same code path trains with candle's
+//! autograd and serves, except for the two spots where candle's CPU autograd was measured slow
+//! (tanh-GELU, and broadcasts of parameters over leading dimensions): those go through
+//! [`super::kernels`], which keeps the forward values and gives a fast backward.
 
 use candle_core::{DType, Device, Module, Result, Tensor, D};
 use candle_nn::{Init, VarBuilder};
+
+use super::kernels::{add_trailing, mul_trailing};
 
 /// Standard deviation of the memory module's Linear init, N(0, 0.02), as the HAMLET authors
 /// initialise it (and of embeddings: positions, future tokens).
@@ -103,7 +106,7 @@ impl Module for Linear {
             _ => x.matmul(&w)?,
         };
         match &self.bias {
-            Some(b) => y.broadcast_add(b),
+            Some(b) => add_trailing(&y, b),
             None => Ok(y),
         }
     }
@@ -174,7 +177,7 @@ impl Module for RmsNorm {
             RmsEps::Add(eps) => (mean_sq + eps)?,
             RmsEps::Clamp(eps) => mean_sq.maximum(eps)?,
         };
-        x.broadcast_div(&denom.sqrt()?)?.broadcast_mul(&self.weight)
+        mul_trailing(&x.broadcast_div(&denom.sqrt()?)?, &self.weight)
     }
 }
 
@@ -212,10 +215,10 @@ impl Module for LayerNorm {
         let var = centered.sqr()?.mean_keepdim(D::Minus1)?;
         let mut y = centered.broadcast_div(&(var + self.eps)?.sqrt()?)?;
         if let Some(w) = &self.weight {
-            y = y.broadcast_mul(w)?;
+            y = mul_trailing(&y, w)?;
         }
         if let Some(b) = &self.bias {
-            y = y.broadcast_add(b)?;
+            y = add_trailing(&y, b)?;
         }
         Ok(y)
     }
@@ -318,7 +321,7 @@ pub fn silu(x: &Tensor) -> Result<Tensor> {
 
 /// GELU with the tanh approximation (PyTorch's `approximate="tanh"`, diffusers' "gelu-approximate").
 pub fn gelu_tanh(x: &Tensor) -> Result<Tensor> {
-    x.gelu()
+    super::kernels::gelu_tanh(x)
 }
 
 /// Scalar f32 tensor helper for tests and fixtures.

@@ -10,6 +10,7 @@ use candle_core::{bail, Module, Result, Tensor};
 use candle_nn::{Init, VarBuilder};
 
 use super::config::VisionConfig;
+use super::kernels::add_trailing;
 use super::nn::{attention, fan_in_init, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear};
 
 /// Patch embedding: a `Conv2d(3, d_v, kernel = stride = p)` plus a learned position per patch.
@@ -74,7 +75,7 @@ impl Embeddings {
         let patches = self.patchify(pixels)?;
         let x = Linear::from_tensors(self.patch_weight.clone(), Some(self.patch_bias.clone()))
             .forward(&patches)?;
-        x.broadcast_add(&self.position)
+        add_trailing(&x, &self.position)
     }
 }
 
