@@ -547,3 +547,35 @@ fn a_freeze_prefix_that_matches_nothing_is_an_error() {
         "{err}"
     );
 }
+
+/// With every `backbone.` tensor frozen the base stage reads the backbone's outputs from a
+/// per-frame cache instead of running it each step; the loss must be the one the trainable
+/// path computes. Compared on step 0 (before any update) of the same seed: the trainable
+/// backbone's run, the frozen one's, and `evaluate` (everything frozen, so cached as well).
+#[test]
+fn the_cached_frozen_backbone_base_computes_the_same_loss() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let first_loss = |name: &str, freeze: Vec<String>| -> (f64, usize) {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 1, 6, 1e-3);
+        a.init = Some(init.clone());
+        a.freeze = freeze;
+        a.checkpoint_every = 0;
+        let report = train(Stage::Base, &a).expect("train base");
+        let state = TrainerState::load(&out).expect("state");
+        (state.log[0].loss, report.cached_frames)
+    };
+    let (trainable, trainable_cached) = first_loss("trainable", Vec::new());
+    let (frozen, frozen_cached) = first_loss("frozen", vec!["backbone.".into()]);
+    assert_eq!(trainable_cached, 0, "a trainable backbone cannot be cached");
+    assert!(frozen_cached >= 6, "the frozen run cached {frozen_cached} frames");
+    let evaluated = evaluate(Stage::Base, &init, &data, 1, 6, 3).expect("evaluate").loss;
+    for (what, loss) in [("frozen", frozen), ("evaluate", evaluated)] {
+        assert!(
+            (loss - trainable).abs() < 1e-5 * trainable.abs().max(1.0),
+            "{what}: step-0 loss {loss} vs the trainable path's {trainable}"
+        );
+    }
+}

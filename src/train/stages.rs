@@ -91,6 +91,13 @@ pub enum StageModel {
         head: ActionHead,
         multi_frame: bool,
     },
+    /// base with every `backbone.` tensor frozen (`--freeze backbone.`, GR00T's fine-tuning
+    /// split): the backbone's per-frame outputs are computed once and cached, as in stage 2.
+    CachedFrames {
+        backbone: Backbone,
+        head: ActionHead,
+        features: FrameCache<FrameFeatures>,
+    },
     Tcl {
         backbone: Backbone,
         projector: MomentProjector,
@@ -110,7 +117,16 @@ impl StageModel {
         let vb = params.var_builder();
         let d = cfg.feature_dim();
         let backbone = Backbone::new(cfg, vb.clone())?;
+        let backbone_frozen = !params
+            .trainable_names()
+            .iter()
+            .any(|n| n.starts_with("backbone."));
         Ok(match stage {
+            Stage::Base if backbone_frozen => StageModel::CachedFrames {
+                backbone,
+                head: ActionHead::new(&cfg.action_head, d, vb.pp("action_head"))?,
+                features: FrameCache::default(),
+            },
             Stage::Base | Stage::Multiframe => StageModel::Frames {
                 backbone,
                 head: ActionHead::new(&cfg.action_head, d, vb.pp("action_head"))?,
@@ -135,6 +151,7 @@ impl StageModel {
     pub fn cached_frames(&self) -> usize {
         match self {
             StageModel::Frames { .. } => 0,
+            StageModel::CachedFrames { features, .. } => features.computed_frames(),
             StageModel::Tcl { images, .. } => images.computed_frames(),
             StageModel::Hamlet { features, .. } => features.computed_frames(),
         }
@@ -144,6 +161,7 @@ impl StageModel {
     pub fn cache_seconds(&self) -> f64 {
         match self {
             StageModel::Frames { .. } => 0.0,
+            StageModel::CachedFrames { features, .. } => features.compute_seconds(),
             StageModel::Tcl { images, .. } => images.compute_seconds(),
             StageModel::Hamlet { features, .. } => features.compute_seconds(),
         }
@@ -190,6 +208,32 @@ impl StageModel {
                     )?;
                     let conditioning = backbone.forward(&images, &tokens, !*multi_frame)?;
                     flow.loss(head, &conditioning, idx)
+                })?;
+                Ok(StepLoss {
+                    loss,
+                    metrics: Vec::new(),
+                })
+            }
+            StageModel::CachedFrames {
+                backbone,
+                head,
+                features,
+            } => {
+                let batch = data.batch_without_images(frames)?;
+                let flow = FlowTargets::new(inputs, &batch.samples, step)?;
+                let targets: Vec<FrameRef> = batch.samples.iter().map(|s| s.at).collect();
+                let feats = features.get_or_compute(
+                    &targets,
+                    |f| episode_len(data, f),
+                    |chunk| backbone_features(backbone, inputs, data, chunk),
+                )?;
+                let loss = weighted_groups(inputs, &batch.samples, |idx| {
+                    // The backbone's output as served single-frame: prefix rows, then m'.
+                    let rows = idx
+                        .iter()
+                        .map(|&i| Tensor::cat(&[&feats[i].prefix, &feats[i].moments], 0))
+                        .collect::<candle_core::Result<Vec<_>>>()?;
+                    flow.loss(head, &Tensor::stack(&rows, 0)?, idx)
                 })?;
                 Ok(StepLoss {
                     loss,
