@@ -154,12 +154,19 @@ def record(
     *,
     overwrite: bool = False,
     progress: bool = True,
+    first_frames: int | None = None,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
     An episode the expert fails (none did on the seeds tested) is skipped and the next seed
     tried, so the dataset holds only successful demonstrations.
+
+    ``first_frames``: keep only each demonstration's first N frames (the approach from the ready
+    pose to the first object, where the state is the same in every episode and only the images
+    tell where to go); used to oversample that phase in training.
     """
+    if first_frames is not None and first_frames < 1:
+        raise ValueError(f"first_frames must be at least 1, got {first_frames}")
     name = task_name(task)
     root = Path(out)
     if root.exists() and any(root.iterdir()):
@@ -183,6 +190,8 @@ def record(
         if not info["success"]:
             tqdm.write(f"warning: expert failed on seed {attempt - 1}; skipped")
             continue
+        if first_frames is not None:
+            observations, actions = observations[:first_frames], actions[:first_frames]
         n = len(actions)
         frame_index = np.arange(n, dtype=np.int64)
         cols: dict[str, Any] = {}
@@ -261,11 +270,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="output dataset directory")
     p.add_argument("--overwrite", action="store_true", help="replace a non-empty output directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--first-frames",
+        type=int,
+        default=None,
+        metavar="N",
+        help="keep only the first N frames of each demonstration (the approach phase)",
+    )
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error("--episodes must be at least 1")
+    if args.first_frames is not None and args.first_frames < 1:
+        p.error("--first-frames must be at least 1")
     try:
-        info = record(args.task, args.episodes, args.seed, args.out, overwrite=args.overwrite, progress=not args.quiet)
+        info = record(
+            args.task,
+            args.episodes,
+            args.seed,
+            args.out,
+            overwrite=args.overwrite,
+            progress=not args.quiet,
+            first_frames=args.first_frames,
+        )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

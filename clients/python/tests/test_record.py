@@ -125,3 +125,23 @@ def test_episode_stats(dataset: Path) -> None:
 def test_refuses_to_overwrite(dataset: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--task", TASK, "--episodes", "1", "--out", str(dataset), "--quiet"]) == 2
     assert "not empty" in capsys.readouterr().err
+
+
+def test_first_frames_keeps_each_demonstration_s_opening(dataset: Path, tmp_path: Path) -> None:
+    """--first-frames N: the same demonstrations as a full recording, cut after N frames."""
+    out = tmp_path / "approach"
+    assert main(["--task", TASK, "--episodes", "2", "--seed", "7", "--out", str(out), "--quiet", "--first-frames", "5"]) == 0
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["total_frames"] == 10
+    assert [e["length"] for e in _jsonl(out / "meta" / "episodes.jsonl")] == [5, 5]
+    for k in range(2):
+        name = f"data/chunk-000/episode_{k:06d}.parquet"
+        cut, full = pq.read_table(out / name).to_pydict(), pq.read_table(dataset / name).to_pydict()
+        assert cut["action"] == full["action"][:5]
+        assert cut["observation.state"] == full["observation.state"][:5]
+
+
+def test_first_frames_must_be_positive(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--first-frames", "0"])
+    assert "--first-frames must be at least 1" in capsys.readouterr().err
