@@ -4,8 +4,14 @@
 # policy and evaluate it over gRPC, then write docs/results/history-tasks.{md,json}.
 #
 # Usage (from the repository root):  bash docs/results/reproduce.sh
-# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 BASE_STEPS=9000 STAGE_STEPS=3000
+# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 BASE_STEPS=16000 STAGE_STEPS=3000
 #   TCL_STEPS=300 MULTIFRAME_STEPS=$STAGE_STEPS BATCH=16 LR=1e-3 THREADS=1 JOBS=2
+#   APPROACH=150 (extra demonstrations per task of which only the first APPROACH_FRAMES=32
+#     frames are kept: the approach from the ready pose, where only the images tell where to go;
+#     0 = none)
+#   FREEZE=backbone. (name prefixes frozen in base and multiframe: hamlet-tiny's random backbone
+#     stays as initialised, GR00T N1.5's fine-tuning split; FREEZE= trains everything, which
+#     collapses the image features, see docs/results/README.md)
 #   WORK=runs/history-tasks
 #   OUT=docs/results/history-tasks (where the .md/.json go; point it elsewhere for a smoke run)
 # JOBS=2 runs independent stages (and evaluations) two at a time, each on THREADS threads:
@@ -17,7 +23,7 @@ cd "$(dirname "$0")/../.."
 EPISODES=${EPISODES:-50}
 TRIALS=${TRIALS:-50}
 SEED=${SEED:-0}
-BASE_STEPS=${BASE_STEPS:-9000}
+BASE_STEPS=${BASE_STEPS:-16000}
 STAGE_STEPS=${STAGE_STEPS:-3000}
 TCL_STEPS=${TCL_STEPS:-300}
 MULTIFRAME_STEPS=${MULTIFRAME_STEPS:-$STAGE_STEPS}
@@ -25,14 +31,19 @@ JOBS=${JOBS:-2}
 BATCH=${BATCH:-16}
 LR=${LR:-1e-3}
 THREADS=${THREADS:-1}
+APPROACH=${APPROACH:-150}
+APPROACH_FRAMES=${APPROACH_FRAMES:-32}
+FREEZE=${FREEZE-backbone.}
 WORK=${WORK:-runs/history-tasks}
 OUT=${OUT:-docs/results/history-tasks}
 TASKS=(PickPlaceTwice CoverAndStack SwapCubes PickPlaceThrice)
 PY=${PYTHON:-.venv/bin/python}
 
 if [ ! -x "$PY" ]; then
-  python3 -m venv .venv && .venv/bin/python -m pip install --quiet ./clients/python
+  python3 -m venv .venv
 fi
+# Always (re)install: the simulator and clients are the checkout's, not an older copy's.
+"$PY" -m pip install --quiet ./clients/python
 cargo build --release --locked --bin hamlet
 HAMLET=target/release/hamlet
 mkdir -p "$WORK"
@@ -54,6 +65,18 @@ for task in "${TASKS[@]}"; do
   fi
   DATA="${DATA:+$DATA,}$dir"
 done
+if [ "$APPROACH" -gt 0 ]; then
+  for task in "${TASKS[@]}"; do
+    dir="$WORK/data/approach-$task"
+    if [ ! -f "$dir/meta/info.json" ]; then
+      timed "record $task approach" "$PY" -m hamlet_sim.record --task "$task" --episodes "$APPROACH" \
+        --first-frames "$APPROACH_FRAMES" --seed "$((SEED + 20000))" --out "$dir"
+    fi
+    DATA="$DATA,$dir"
+  done
+fi
+FREEZE_ARGS=()
+if [ -n "$FREEZE" ]; then FREEZE_ARGS=(--freeze "$FREEZE"); fi
 
 train() {  # train STAGE OUT STEPS [--init DIR]
   local stage=$1 out=$2 steps=$3; shift 3
@@ -76,14 +99,14 @@ pair() {
   fi
 }
 
-train base "$WORK/base" "$BASE_STEPS"
+train base "$WORK/base" "$BASE_STEPS" "${FREEZE_ARGS[@]}"
 no_tcl() { train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base"; }
 with_tcl() {
   train tcl "$WORK/tcl" "$TCL_STEPS" --init "$WORK/base"
   train hamlet "$WORK/hamlet" "$STAGE_STEPS" --init "$WORK/tcl"
 }
 hamlet_runs() { no_tcl && with_tcl; }
-multiframe() { train multiframe "$WORK/multiframe" "$MULTIFRAME_STEPS" --init "$WORK/base"; }
+multiframe() { train multiframe "$WORK/multiframe" "$MULTIFRAME_STEPS" --init "$WORK/base" "${FREEZE_ARGS[@]}"; }
 pair hamlet_runs multiframe  # the multi-frame stage alone is about as long as both HAMLET runs
 
 evaluate() {  # evaluate NAME CHECKPOINT PORT: serve it on PORT (metrics PORT+1000), run every task, stop it
