@@ -570,12 +570,71 @@ fn the_cached_frozen_backbone_base_computes_the_same_loss() {
     let (trainable, trainable_cached) = first_loss("trainable", Vec::new());
     let (frozen, frozen_cached) = first_loss("frozen", vec!["backbone.".into()]);
     assert_eq!(trainable_cached, 0, "a trainable backbone cannot be cached");
-    assert!(frozen_cached >= 6, "the frozen run cached {frozen_cached} frames");
-    let evaluated = evaluate(Stage::Base, &init, &data, 1, 6, 3).expect("evaluate").loss;
+    assert!(
+        frozen_cached >= 6,
+        "the frozen run cached {frozen_cached} frames"
+    );
+    let evaluated = evaluate(Stage::Base, &init, &data, 1, 6, 3)
+        .expect("evaluate")
+        .loss;
     for (what, loss) in [("frozen", frozen), ("evaluate", evaluated)] {
         assert!(
             (loss - trainable).abs() < 1e-5 * trainable.abs().max(1.0),
             "{what}: step-0 loss {loss} vs the trainable path's {trainable}"
         );
     }
+}
+
+/// `--state-dropout P` hides the state of some samples (the loss of step 0 changes), leaves a
+/// run without it untouched (P = 0 is bit-identical to no flag), is stored in the run config,
+/// must match on resume, and must be a probability.
+#[test]
+fn state_dropout_changes_what_the_model_sees_and_is_part_of_the_run() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let run = |name: &str, dropout: Option<f64>| -> Result<(f64, PathBuf), String> {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 2, 6, 1e-3);
+        a.init = Some(init.clone());
+        a.state_dropout = dropout;
+        a.checkpoint_every = 0;
+        train(Stage::Base, &a).map_err(|e| e.to_string())?;
+        let state = TrainerState::load(&out).expect("state");
+        Ok((state.log[0].loss, out))
+    };
+    let (plain, _) = run("plain", None).expect("no dropout");
+    let (zero, _) = run("zero", Some(0.0)).expect("dropout 0");
+    let (half, half_dir) = run("half", Some(0.5)).expect("dropout 0.5");
+    assert_eq!(
+        plain.to_bits(),
+        zero.to_bits(),
+        "P = 0 must not touch the run"
+    );
+    assert!(
+        (half - plain).abs() > 1e-6,
+        "dropout 0.5 left the loss at {half}"
+    );
+    assert_eq!(
+        TrainerState::load(&half_dir)
+            .expect("state")
+            .run
+            .state_dropout,
+        0.5
+    );
+
+    let mut resume = args(&data, half_dir, 2, 6, 1e-3);
+    resume.init = Some(init.clone());
+    resume.resume = true;
+    resume.state_dropout = Some(0.2);
+    let err = train(Stage::Base, &resume)
+        .expect_err("a different dropout on resume")
+        .to_string();
+    assert!(err.contains("--state-dropout 0.2"), "{err}");
+
+    let err = run("bad", Some(1.0)).expect_err("dropout 1 is refused");
+    assert!(
+        err.contains("--state-dropout 1 is not a probability"),
+        "{err}"
+    );
 }

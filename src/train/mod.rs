@@ -183,6 +183,11 @@ pub struct TrainArgs {
     /// frozen).
     #[arg(long, env = "HAMLET_TRAIN_FREEZE", value_delimiter = ',')]
     pub freeze: Vec<String>,
+    /// Probability, per sample, of hiding the proprioceptive state from the model (flow-matching
+    /// stages): the state becomes zeros after normalization, the data's mean. Makes the images
+    /// the only source of where to go on those samples [default: 0].
+    #[arg(long, env = "HAMLET_TRAIN_STATE_DROPOUT")]
+    pub state_dropout: Option<f64>,
     /// Compute threads (default: candle's, RAYON_NUM_THREADS / CANDLE_NUM_THREADS or the core
     /// count). On a busy machine 1 can be faster: candle's element-wise pool spin-waits.
     #[arg(long, env = "HAMLET_TRAIN_THREADS")]
@@ -212,6 +217,7 @@ impl TrainArgs {
             stop_at: None,
             resume: false,
             freeze: Vec::new(),
+            state_dropout: None,
             threads: None,
             no_progress: false,
         }
@@ -235,6 +241,13 @@ pub struct RunConfig {
     /// Name prefixes frozen on top of the stage's own choice (`--freeze`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub freeze: Vec<String>,
+    /// `--state-dropout` (0 when absent: runs saved before it existed had none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub state_dropout: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// One step of the loss history.
@@ -421,6 +434,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         run.history_length,
         datasets,
         run.seed,
+        run.state_dropout,
         &tokenizer_file,
     )?;
 
@@ -576,6 +590,7 @@ fn prepare(
     history_length: usize,
     datasets: Vec<LeRobotDataset>,
     seed: u64,
+    state_dropout: f64,
     tokenizer_file: &Path,
 ) -> Result<(PolicyConfig, MultiDataset, StageInputs), TrainError> {
     let mut cfg = ckpt.config.clone();
@@ -604,6 +619,7 @@ fn prepare(
         tokens,
         stats: ckpt.stats.clone(),
         seed,
+        state_dropout,
     };
     Ok((cfg, data, inputs))
 }
@@ -638,6 +654,7 @@ pub fn evaluate(
         history,
         datasets,
         seed,
+        0.0, // the loss as served: the state always given
         &checkpoint.join("tokenizer.json"),
     )?;
     let params = Params::new(&ckpt.tensors, |_| false)?;
@@ -723,7 +740,14 @@ fn fresh_run(
         data: args.data.clone(),
         init: args.init.clone(),
         freeze: args.freeze.clone(),
+        state_dropout: args.state_dropout.unwrap_or(0.0),
     };
+    if !(0.0..1.0).contains(&run.state_dropout) {
+        return Err(TrainError::Invalid(format!(
+            "--state-dropout {} is not a probability in [0, 1)",
+            run.state_dropout
+        )));
+    }
     Ok((run, ckpt))
 }
 
@@ -836,6 +860,11 @@ fn check_resume(
         "freeze",
         (!args.freeze.is_empty()).then(|| args.freeze.join(",")),
         run.freeze.join(","),
+    );
+    check(
+        "state-dropout",
+        args.state_dropout.map(|v| v.to_string()),
+        run.state_dropout.to_string(),
     );
     if stage.uses_history() {
         check(

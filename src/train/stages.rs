@@ -42,6 +42,10 @@ pub const TCL_TEMPERATURE: f64 = 0.07;
 /// the TCL draws.
 const FLOW_STREAM: u64 = 0xF10A_3A7C_4E55_0001;
 
+/// The stream of the state-dropout draws: a separate one, so that runs without dropout keep
+/// their noise and flow times bit for bit.
+const STATE_DROPOUT_STREAM: u64 = 0x57A7_E0D2_0B0A_0002;
+
 /// Whether `stage` trains the tensor `name` (DESIGN §2); everything else is frozen.
 pub fn is_trainable(stage: Stage, name: &str) -> bool {
     let projector = name.starts_with("action_head.moment_to_repr.");
@@ -66,6 +70,8 @@ pub struct StageInputs {
     pub tokens: HashMap<String, Vec<u32>>,
     pub stats: Stats,
     pub seed: u64,
+    /// Probability of replacing a sample's normalized state by zeros (`--state-dropout`).
+    pub state_dropout: f64,
 }
 
 /// One step's loss (a scalar on the autograd graph) and numbers worth logging beside it.
@@ -322,6 +328,7 @@ impl FlowTargets {
         let k = inputs.cfg.action_head.action_horizon;
         let a = inputs.cfg.embodiment.action_dim;
         let mut rng = step_rng(inputs.seed ^ FLOW_STREAM, step);
+        let mut dropout_rng = step_rng(inputs.seed ^ STATE_DROPOUT_STREAM, step);
         let mut out = FlowTargets {
             states: Vec::new(),
             actions: Vec::new(),
@@ -338,7 +345,11 @@ impl FlowTargets {
                     s.actions.len()
                 )));
             }
-            out.states.push(inputs.stats.normalize_state(&s.state));
+            let mut state = inputs.stats.normalize_state(&s.state);
+            if inputs.state_dropout > 0.0 && dropout_rng.random::<f64>() < inputs.state_dropout {
+                state.iter_mut().for_each(|v| *v = 0.0);
+            }
+            out.states.push(state);
             out.actions.push(
                 s.actions
                     .chunks(a)
