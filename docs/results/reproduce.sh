@@ -12,6 +12,7 @@
 #   FREEZE=backbone. (name prefixes frozen in base and multiframe: hamlet-tiny's random backbone
 #     stays as initialised, GR00T N1.5's fine-tuning split; FREEZE= trains everything, which
 #     collapses the image features, see docs/results/README.md)
+#   STATE_DROPOUT=0.5 (--state-dropout of the flow-matching stages: base, hamlet, multiframe)
 #   WORK=runs/history-tasks
 #   OUT=docs/results/history-tasks (where the .md/.json go; point it elsewhere for a smoke run)
 # JOBS=2 runs independent stages (and evaluations) two at a time, each on THREADS threads:
@@ -34,6 +35,7 @@ THREADS=${THREADS:-1}
 APPROACH=${APPROACH:-150}
 APPROACH_FRAMES=${APPROACH_FRAMES:-32}
 FREEZE=${FREEZE-backbone.}
+STATE_DROPOUT=${STATE_DROPOUT:-0.5}
 WORK=${WORK:-runs/history-tasks}
 OUT=${OUT:-docs/results/history-tasks}
 TASKS=(PickPlaceTwice CoverAndStack SwapCubes PickPlaceThrice)
@@ -77,6 +79,7 @@ if [ "$APPROACH" -gt 0 ]; then
 fi
 FREEZE_ARGS=()
 if [ -n "$FREEZE" ]; then FREEZE_ARGS=(--freeze "$FREEZE"); fi
+DROPOUT_ARGS=(--state-dropout "$STATE_DROPOUT")
 
 train() {  # train STAGE OUT STEPS [--init DIR]
   local stage=$1 out=$2 steps=$3; shift 3
@@ -99,14 +102,14 @@ pair() {
   fi
 }
 
-train base "$WORK/base" "$BASE_STEPS" "${FREEZE_ARGS[@]}"
-no_tcl() { train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base"; }
+train base "$WORK/base" "$BASE_STEPS" "${FREEZE_ARGS[@]}" "${DROPOUT_ARGS[@]}"
+no_tcl() { train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base" "${DROPOUT_ARGS[@]}"; }
 with_tcl() {
   train tcl "$WORK/tcl" "$TCL_STEPS" --init "$WORK/base"
-  train hamlet "$WORK/hamlet" "$STAGE_STEPS" --init "$WORK/tcl"
+  train hamlet "$WORK/hamlet" "$STAGE_STEPS" --init "$WORK/tcl" "${DROPOUT_ARGS[@]}"
 }
 hamlet_runs() { no_tcl && with_tcl; }
-multiframe() { train multiframe "$WORK/multiframe" "$MULTIFRAME_STEPS" --init "$WORK/base" "${FREEZE_ARGS[@]}"; }
+multiframe() { train multiframe "$WORK/multiframe" "$MULTIFRAME_STEPS" --init "$WORK/base" "${FREEZE_ARGS[@]}" "${DROPOUT_ARGS[@]}"; }
 pair hamlet_runs multiframe  # the multi-frame stage alone is about as long as both HAMLET runs
 
 evaluate() {  # evaluate NAME CHECKPOINT PORT: serve it on PORT (metrics PORT+1000), run every task, stop it
