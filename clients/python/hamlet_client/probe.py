@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m hamlet_client.probe --server 127.0.0.1:50051 --task PickPlaceTwice --seeds 40
+    python -m hamlet_client.probe --server 127.0.0.1:50051 --task PickPlaceTwice --seeds 200
 
 At the first step of an episode the robot is at the ready pose, so the state is the same in
 every episode and only the images can tell the policy where to go. For each seed the probe
@@ -11,6 +11,10 @@ mean of each action dimension over the returned chunk with the mean over the scr
 first ``k`` actions from the same reset. It reports, per dimension, the Pearson correlation
 between the two across seeds, the mean |policy − expert| and the expert's spread. A policy that
 ignores its images scores a correlation near 0 however low its training loss.
+
+Each call samples the policy's noise afresh (the episode ids are unique), so the correlation
+is itself noisy: over 40 seeds one checkpoint scored +0.31, +0.31, +0.47, +0.57, +0.45, +0.36 in
+six runs, and +0.19 over 200 seeds. Hence the default of 200 seeds (~0.07 standard error).
 """
 
 from __future__ import annotations
@@ -97,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hamlet_client.probe", description=__doc__.split("\n\n")[0])
     ap.add_argument("--server", default="127.0.0.1:50051", help="HOST:PORT of `hamlet serve`")
     ap.add_argument("--task", default="PickPlaceTwice", help="a task name, a comma-separated list, or 'all'")
-    ap.add_argument("--seeds", type=int, default=40, help="layouts probed per task (default 40)")
+    ap.add_argument("--seeds", type=int, default=200, help="layouts probed per task (default 200)")
     ap.add_argument("--seed", type=int, default=8000, help="first seed (default 8000)")
     ap.add_argument("--json", help="also write the reports as JSON here")
     args = ap.parse_args(argv)
