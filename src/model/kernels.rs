@@ -11,7 +11,10 @@
 //!   same function to ~1e-7), f32 only; other dtypes use candle's `gelu`.
 //! - [`expand_leading`] / [`repeat_rows`]: a broadcast written as a product with a ones column,
 //!   `1ₙ · p`, whose gradient is the matmul `1ₙᵀ · g` — a gemm instead of the slow reduction.
-//!   The forward values are bit-identical to a broadcast (each element is `1 · p`).
+//!   The forward values are bit-identical to a broadcast (each element is `1 · p`). When no
+//!   gradient can flow (`!p.track_op()`: serving, frozen tensors) they are plain broadcasts,
+//!   which avoid the gemm calls' overhead (measured: batch-1 serving with two threads was 10 %
+//!   slower with the product).
 
 use candle_core::backend::BackendStorage;
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, DType, Layout, Result, Shape, Tensor};
@@ -119,6 +122,10 @@ pub fn gelu_tanh(x: &Tensor) -> Result<Tensor> {
 pub fn expand_leading(p: &Tensor, n: usize) -> Result<Tensor> {
     let mut dims = vec![n];
     dims.extend_from_slice(p.dims());
+    if !p.track_op() {
+        // No gradient will flow (serving, frozen tensors): a plain broadcast, no gemm call.
+        return p.unsqueeze(0)?.broadcast_as(dims)?.contiguous();
+    }
     let ones = Tensor::ones((n, 1), p.dtype(), p.device())?;
     ones.matmul(&p.reshape((1, p.elem_count()))?)?.reshape(dims)
 }
@@ -127,18 +134,27 @@ pub fn expand_leading(p: &Tensor, n: usize) -> Result<Tensor> {
 /// token), as the batched product `1ₙ · p_b`.
 pub fn repeat_rows(p: &Tensor, n: usize) -> Result<Tensor> {
     let (b, c) = p.dims2()?;
+    if !p.track_op() {
+        return p.unsqueeze(1)?.broadcast_as((b, n, c))?.contiguous();
+    }
     let ones = Tensor::ones((b, n, 1), p.dtype(), p.device())?;
     ones.matmul(&p.reshape((b, 1, c))?)
 }
 
 /// `x + b` with `b` [C] broadcast over all of `x`'s leading dimensions.
 pub fn add_trailing(x: &Tensor, b: &Tensor) -> Result<Tensor> {
+    if !b.track_op() {
+        return x.broadcast_add(b);
+    }
     let rows = x.elem_count() / b.elem_count().max(1);
     x + expand_leading(b, rows)?.reshape(x.shape())?
 }
 
 /// `x · w` with `w` [C] broadcast over all of `x`'s leading dimensions.
 pub fn mul_trailing(x: &Tensor, w: &Tensor) -> Result<Tensor> {
+    if !w.track_op() {
+        return x.broadcast_mul(w);
+    }
     let rows = x.elem_count() / w.elem_count().max(1);
     x * expand_leading(w, rows)?.reshape(x.shape())?
 }
