@@ -228,11 +228,7 @@ impl StageModel {
                 let batch = data.batch_without_images(frames)?;
                 let flow = FlowTargets::new(inputs, &batch.samples, step)?;
                 let targets: Vec<FrameRef> = batch.samples.iter().map(|s| s.at).collect();
-                let feats = features.get_or_compute(
-                    &targets,
-                    |f| episode_len(data, f),
-                    |chunk| backbone_features(backbone, inputs, data, chunk),
-                )?;
+                let feats = cached_features(features, backbone, inputs, data, &targets)?;
                 let loss = weighted_groups(inputs, &batch.samples, |idx| {
                     // The backbone's output as served single-frame: prefix rows, then m'.
                     let rows = idx
@@ -259,11 +255,7 @@ impl StageModel {
                     .iter()
                     .flat_map(|s| s.frames.iter().copied())
                     .collect();
-                let feats = features.get_or_compute(
-                    &needed,
-                    |f| episode_len(data, f),
-                    |chunk| backbone_features(backbone, inputs, data, chunk),
-                )?;
+                let feats = cached_features(features, backbone, inputs, data, &needed)?;
                 let by_frame: HashMap<FrameRef, FrameFeatures> =
                     needed.into_iter().zip(feats).collect();
                 let n_m = inputs.cfg.hamlet.moment_tokens;
@@ -499,7 +491,22 @@ where
     )?)
 }
 
-/// Frozen backbone outputs of a chunk of frames (stage 2's cache fill).
+/// The frozen backbone's outputs of `frames`, from the cache or computed into it.
+fn cached_features(
+    cache: &mut FrameCache<FrameFeatures>,
+    backbone: &Backbone,
+    inputs: &StageInputs,
+    data: &MultiDataset,
+    frames: &[FrameRef],
+) -> Result<Vec<FrameFeatures>, TrainError> {
+    cache.get_or_compute(
+        frames,
+        |f| episode_len(data, f),
+        |chunk| backbone_features(backbone, inputs, data, chunk),
+    )
+}
+
+/// Frozen backbone outputs of a chunk of frames (the cache fill of base-with-frozen-backbone and stage 2).
 fn backbone_features(
     backbone: &Backbone,
     inputs: &StageInputs,
