@@ -31,7 +31,7 @@ pub enum Command {
     /// Make, inspect and verify checkpoints.
     #[command(subcommand)]
     Model(ModelCommand),
-    /// Train a stage (base, tcl, hamlet, multiframe) on LeRobot v2.1 datasets.
+    /// Train a stage (scene, base, tcl, hamlet, multiframe) on LeRobot v2.1 datasets.
     Train {
         #[arg(value_enum)]
         stage: crate::train::Stage,

@@ -209,6 +209,62 @@ fn base_lowers_the_flow_matching_loss_and_serves_single_frame() {
 }
 
 #[test]
+fn scene_pretraining_makes_the_scene_readable_trains_the_backbone_only_and_serves() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let run = |steps: u64| {
+        let out = tmp.path().join(format!("scene-{steps}"));
+        let mut a = args(&data, out.clone(), steps, 8, 3e-3);
+        a.init = Some(init.clone());
+        a.checkpoint_every = 0;
+        let report = train(Stage::Scene, &a).expect("train scene");
+        assert_eq!(report.memory_mode, MemoryMode::SingleFrame);
+        out
+    };
+    let (one, trained) = (run(1), run(80));
+    // Both probes exist (made for [environment_state ‖ state] = 2 + 4 values) and are trained;
+    // the action head and the memory module are untouched.
+    let t = tensors(&trained);
+    assert_eq!(t["scene_probe.moments.bias"].dims(), [6]);
+    assert_eq!(t["scene_probe.images.weight"].dims(), [6, 64]);
+    assert_frozen(Stage::Scene, &tensors(&init), &t);
+    // The same fixed batches for both checkpoints: the regression error falls.
+    let before = evaluate(Stage::Scene, &one, &data, 4, 8, 99).expect("eval one step");
+    let after = evaluate(Stage::Scene, &trained, &data, 4, 8, 99).expect("eval trained");
+    eprintln!(
+        "scene: eval loss {:.4} → {:.4}, metrics {:?} → {:?}",
+        before.loss, after.loss, before.metrics, after.metrics
+    );
+    assert!(
+        after.loss < 0.5 * before.loss,
+        "scene loss {} → {}",
+        before.loss,
+        after.loss
+    );
+    for key in ["moments_rmse", "images_rmse"] {
+        assert!(after.metrics[key] < before.metrics[key], "{key}");
+    }
+    // The probes are extra tensors: the checkpoint serves as a plain single-frame policy.
+    serve_two_steps(&trained, MemoryMode::SingleFrame);
+
+    // Data without the simulator's scene vector is named.
+    let plain = tmp.path().join("plain");
+    let mut e = synthetic_episode("pick the cube", 24, 0.0);
+    e.env_states.clear();
+    write_dataset(&plain, 10.0, &[e]).expect("write");
+    let mut a = args(&[plain.clone()], tmp.path().join("scene-plain"), 2, 8, 1e-3);
+    a.init = Some(init.clone());
+    let err = train(Stage::Scene, &a)
+        .expect_err("no scene vector")
+        .to_string();
+    assert!(
+        err.contains("plain") && err.contains("observation.environment_state"),
+        "{err}"
+    );
+}
+
+#[test]
 fn hamlet_trains_memory_and_head_only_and_serves_with_memory() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let data = datasets(tmp.path());

@@ -33,6 +33,9 @@ use super::DataError;
 /// Prefix of image features and columns: `observation.images.<camera>`.
 pub const IMAGE_PREFIX: &str = "observation.images.";
 pub const STATE: &str = "observation.state";
+/// Optional: the simulator's privileged scene vector (LeRobot's name for environment state),
+/// read for vision pretraining (`hamlet train scene`), never a policy input.
+pub const ENV_STATE: &str = "observation.environment_state";
 pub const ACTION: &str = "action";
 pub const TIMESTAMP: &str = "timestamp";
 pub const FRAME_INDEX: &str = "frame_index";
@@ -98,8 +101,11 @@ pub struct Episode {
     len: usize,
     state_dim: usize,
     action_dim: usize,
+    /// Width of `observation.environment_state` (0: the dataset has none).
+    env_state_dim: usize,
     states: Vec<f32>,
     actions: Vec<f32>,
+    env_states: Vec<f32>,
     timestamps: Vec<f32>,
     task_indices: Vec<usize>,
     /// `[camera][frame]` PNG bytes, cameras in [`LeRobotDataset::cameras`] order.
@@ -120,6 +126,12 @@ impl Episode {
     /// `action` of one frame. Panics if `frame >= len()`.
     pub fn action(&self, frame: usize) -> &[f32] {
         &self.actions[frame * self.action_dim..(frame + 1) * self.action_dim]
+    }
+    /// `observation.environment_state` of one frame, if the dataset has it. Panics if
+    /// `frame >= len()`.
+    pub fn env_state(&self, frame: usize) -> Option<&[f32]> {
+        let d = self.env_state_dim;
+        (d > 0).then(|| &self.env_states[frame * d..(frame + 1) * d])
     }
     /// All states, row-major `[len, state_dim]`.
     pub fn states(&self) -> &[f32] {
@@ -150,6 +162,7 @@ pub struct LeRobotDataset {
     cameras: Vec<CameraInfo>,
     state_dim: usize,
     action_dim: usize,
+    env_state_dim: usize,
     tasks: BTreeMap<usize, String>,
     episodes: Vec<Episode>,
 }
@@ -257,6 +270,11 @@ impl LeRobotDataset {
         };
         let state_dim = vector_dim(STATE)?;
         let action_dim = vector_dim(ACTION)?;
+        let env_state_dim = if info.features.contains_key(ENV_STATE) {
+            vector_dim(ENV_STATE)?
+        } else {
+            0
+        };
 
         let tasks_path = root.join("meta/tasks.jsonl");
         let mut tasks = BTreeMap::new();
@@ -307,6 +325,7 @@ impl LeRobotDataset {
             cameras: &cameras,
             state_dim,
             action_dim,
+            env_state_dim,
             tasks: &tasks,
         };
         let mut episodes = Vec::with_capacity(listed.len());
@@ -324,6 +343,7 @@ impl LeRobotDataset {
             cameras,
             state_dim,
             action_dim,
+            env_state_dim,
             tasks,
             episodes,
         })
@@ -349,6 +369,10 @@ impl LeRobotDataset {
     }
     pub fn state_dim(&self) -> usize {
         self.state_dim
+    }
+    /// Width of `observation.environment_state` (0: the dataset has none).
+    pub fn env_state_dim(&self) -> usize {
+        self.env_state_dim
     }
     pub fn action_dim(&self) -> usize {
         self.action_dim
@@ -492,6 +516,8 @@ struct Layout<'a> {
     cameras: &'a [CameraInfo],
     state_dim: usize,
     action_dim: usize,
+    /// 0: no `observation.environment_state` column expected.
+    env_state_dim: usize,
     tasks: &'a BTreeMap<usize, String>,
 }
 
@@ -548,7 +574,8 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
             ));
         }
     }
-    for column in [STATE, ACTION] {
+    let env_state = (layout.env_state_dim > 0).then_some(ENV_STATE);
+    for column in [STATE, ACTION].into_iter().chain(env_state) {
         let t = field_type(column)?;
         if !is_float_list(&t) {
             return Err(col_err(
@@ -582,8 +609,10 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
         len: 0,
         state_dim: layout.state_dim,
         action_dim: layout.action_dim,
+        env_state_dim: layout.env_state_dim,
         states: Vec::with_capacity(listed.length * layout.state_dim),
         actions: Vec::with_capacity(listed.length * layout.action_dim),
+        env_states: Vec::with_capacity(listed.length * layout.env_state_dim),
         timestamps: Vec::with_capacity(listed.length),
         task_indices: Vec::with_capacity(listed.length),
         images: vec![Vec::with_capacity(listed.length); n_cams],
@@ -614,6 +643,14 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
             &mut ep.actions,
             |r, p| cell(r, ACTION, p),
         )?;
+        if layout.env_state_dim > 0 {
+            append_floats(
+                column(ENV_STATE)?,
+                layout.env_state_dim,
+                &mut ep.env_states,
+                |r, p| cell(r, ENV_STATE, p),
+            )?;
+        }
         let ts = column(TIMESTAMP)?;
         for r in 0..batch.num_rows() {
             ep.timestamps
@@ -855,6 +892,8 @@ pub mod writer {
         pub states: Vec<Vec<f32>>,
         /// `[frame][action_dim]`.
         pub actions: Vec<Vec<f32>>,
+        /// `[frame][env_state_dim]`, or empty: no `observation.environment_state` column.
+        pub env_states: Vec<Vec<f32>>,
         /// camera name → one image per frame.
         pub images: BTreeMap<String, Vec<RgbImage>>,
     }
@@ -890,6 +929,12 @@ pub mod writer {
             ACTION.into(),
             json!({"dtype": "float32", "shape": [action_dim], "names": null}),
         );
+        if let Some(row) = first.env_states.first() {
+            features.insert(
+                ENV_STATE.into(),
+                json!({"dtype": "float32", "shape": [row.len()], "names": null}),
+            );
+        }
         features.insert(
             TIMESTAMP.into(),
             json!({"dtype": "float32", "shape": [1], "names": null}),
@@ -999,6 +1044,9 @@ pub mod writer {
         }
         columns.push((STATE.into(), list(&e.states)));
         columns.push((ACTION.into(), list(&e.actions)));
+        if !e.env_states.is_empty() {
+            columns.push((ENV_STATE.into(), list(&e.env_states)));
+        }
         columns.push((
             TIMESTAMP.into(),
             Arc::new(Float32Array::from_iter_values(
@@ -1066,7 +1114,8 @@ pub mod writer {
 
 /// A synthetic episode in `hamlet-tiny`'s embodiment (cameras `table` and `wrist` at 64×64,
 /// state and action width 4) whose values say where they come from: state and action rows are
-/// `[frame, tag, 0, 0]` and `[frame + 0.5, tag, 0, 0]`, and pixel (0, 0) of every camera is
+/// `[frame, tag, 0, 0]` and `[frame + 0.5, tag, 0, 0]`, the environment state is
+/// `[(3·frame mod 256)/255, tag]`, and pixel (0, 0) of every camera is
 /// `[frame % 256, tag as u8, camera]`. For tests of the data layer and of the trainer.
 pub fn synthetic_episode(task: &str, len: usize, tag: f32) -> writer::EpisodeData {
     let mut images = BTreeMap::new();
@@ -1093,6 +1142,10 @@ pub fn synthetic_episode(task: &str, len: usize, tag: f32) -> writer::EpisodeDat
         states: (0..len).map(|f| vec![f as f32, tag, 0.0, 0.0]).collect(),
         actions: (0..len)
             .map(|f| vec![f as f32 + 0.5, tag, 0.0, 0.0])
+            .collect(),
+        // A scene vector the images determine: the table image's blue channel, and the tag.
+        env_states: (0..len)
+            .map(|f| vec![((f * 3) % 256) as f32 / 255.0, tag])
             .collect(),
         images,
     }
@@ -1166,6 +1219,37 @@ mod tests {
         assert_eq!(img.dimensions(), (64, 64));
         assert_eq!(img.get_pixel(0, 0).0, [9, 1, 1]);
         assert_eq!(img.get_pixel(3, 2).0, [12, 8, (9 * 3 + 50) as u8]);
+    }
+
+    #[test]
+    fn reads_the_optional_environment_state() {
+        let tmp = tempfile::tempdir().unwrap();
+        write(tmp.path(), &[20, 33]);
+        let d = LeRobotDataset::open(tmp.path()).unwrap();
+        assert_eq!(d.env_state_dim(), 2);
+        assert_eq!(d.episodes()[1].env_state(9), Some(&[27.0 / 255.0, 1.0][..]));
+        // A dataset without the feature (and column) reads as before, with no scene vector.
+        let plain = tempfile::tempdir().unwrap();
+        let mut e = synthetic_episode("pick the cube", 20, 0.0);
+        e.env_states.clear();
+        write_dataset(plain.path(), 10.0, &[e]).unwrap();
+        let d = LeRobotDataset::open(plain.path()).unwrap();
+        assert_eq!(d.env_state_dim(), 0);
+        assert_eq!(d.episodes()[0].env_state(3), None);
+    }
+
+    #[test]
+    fn rejects_an_environment_state_the_info_promises_but_the_file_lacks() {
+        let tmp = tempfile::tempdir().unwrap();
+        write(tmp.path(), &[20]);
+        rewrite_column(tmp.path(), ENV_STATE, None);
+        let e = open_err(tmp.path());
+        assert!(
+            e.contains("episode_000000.parquet")
+                && e.contains("observation.environment_state")
+                && e.contains("missing"),
+            "{e}"
+        );
     }
 
     #[test]

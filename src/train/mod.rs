@@ -18,6 +18,7 @@ pub mod cache;
 pub mod optim;
 pub mod params;
 pub mod replay;
+pub mod scene;
 pub mod stages;
 
 use std::collections::{BTreeMap, HashMap};
@@ -47,6 +48,10 @@ pub const OPTIMIZER_FILE: &str = "optimizer.safetensors";
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Stage {
+    /// Vision pretraining (before base; hamlet-tiny has no pretrained VLM): the backbone learns
+    /// to make the simulator's scene vector linearly readable from its output. Saved as
+    /// `single_frame` (its action head is untrained).
+    Scene,
     /// Stage 0: single-frame VLA, everything trainable, flow matching (hamlet-tiny has no
     /// pretrained weights). Saved as `single_frame`.
     Base,
@@ -62,6 +67,7 @@ pub enum Stage {
 impl Stage {
     pub fn as_str(&self) -> &'static str {
         match self {
+            Stage::Scene => "scene",
             Stage::Base => "base",
             Stage::Tcl => "tcl",
             Stage::Hamlet => "hamlet",
@@ -73,7 +79,7 @@ impl Stage {
     /// tokens but an untrained memory module, so it serves as single-frame.
     pub fn memory_mode(&self) -> MemoryMode {
         match self {
-            Stage::Base | Stage::Tcl => MemoryMode::SingleFrame,
+            Stage::Scene | Stage::Base | Stage::Tcl => MemoryMode::SingleFrame,
             Stage::Hamlet => MemoryMode::Hamlet,
             Stage::Multiframe => MemoryMode::MultiFrame,
         }
@@ -602,6 +608,11 @@ fn prepare(
     if !stage.uses_history() {
         sample_cfg.history_length = 1;
     }
+    let scene = if stage == Stage::Scene {
+        Some(scene::SceneTargets::from_datasets(&datasets)?)
+    } else {
+        None
+    };
     let data = MultiDataset::new(datasets, sample_cfg)?;
     let mut tokens = HashMap::new();
     for text in data.instructions() {
@@ -620,6 +631,7 @@ fn prepare(
         stats: ckpt.stats.clone(),
         seed,
         state_dropout,
+        scene,
     };
     Ok((cfg, data, inputs))
 }
@@ -697,7 +709,7 @@ fn fresh_run(
     let instructions = instructions_of(datasets);
     let mut ckpt = match &args.init {
         Some(dir) => Checkpoint::load(dir)?,
-        None if stage == Stage::Base => {
+        None if matches!(stage, Stage::Base | Stage::Scene) => {
             let mut cfg = load_config(&args.config)?;
             cfg.embodiment.instructions = instructions.clone();
             Checkpoint::random_init(&cfg, seed)?
@@ -715,11 +727,16 @@ fn fresh_run(
             ckpt.config.embodiment.instructions.push(text.clone());
         }
     }
-    if stage == Stage::Base {
+    if matches!(stage, Stage::Base | Stage::Scene) {
         // Stage 0 defines the normalization every later stage inherits.
         ckpt.stats = crate::data::compute_stats(datasets)?;
     }
-    fill_missing_tensors(&mut ckpt, stage, seed)?;
+    let scene_out = if stage == Stage::Scene {
+        scene::scene_dim(datasets)? + ckpt.config.embodiment.state_dim
+    } else {
+        0
+    };
+    fill_missing_tensors(&mut ckpt, stage, seed, scene_out)?;
     let history_length = match (stage.uses_history(), args.history) {
         (true, Some(t)) => t,
         _ => ckpt.config.hamlet.history_length,
@@ -779,18 +796,44 @@ fn load_config(spec: &str) -> Result<PolicyConfig, TrainError> {
 
 /// A stage may need tensors its init checkpoint lacks (a trimmed single-frame checkpoint without
 /// the memory module, or without the TCL projector): they start from the model's own init.
-fn fill_missing_tensors(ckpt: &mut Checkpoint, stage: Stage, seed: u64) -> Result<(), TrainError> {
+/// `scene_out`: the scene stage's target width (its probes are made for it).
+fn fill_missing_tensors(
+    ckpt: &mut Checkpoint,
+    stage: Stage,
+    seed: u64,
+    scene_out: usize,
+) -> Result<(), TrainError> {
     let cfg = ckpt.config.clone();
     let d = cfg.feature_dim();
+    if stage == Stage::Scene {
+        // A probe of another width (data with another scene vector) starts afresh.
+        let fits = ckpt
+            .tensors
+            .get(&format!("{}moments.bias", scene::PROBE_PREFIX))
+            .is_some_and(|t| t.dims() == [scene_out]);
+        if !fits {
+            ckpt.tensors
+                .retain(|k, _| !k.starts_with(scene::PROBE_PREFIX));
+        }
+    }
     let needs = |prefix: &str| !ckpt.tensors.keys().any(|k| k.starts_with(prefix));
-    let (memory, projector) = (
+    let (memory, projector, probe) = (
         stage == Stage::Hamlet && needs("memory_transformer."),
         stage == Stage::Tcl && needs("action_head.moment_to_repr."),
+        stage == Stage::Scene && needs(scene::PROBE_PREFIX),
     );
-    if !memory && !projector {
+    if !memory && !projector && !probe {
         return Ok(());
     }
     let made = init_tensors(seed, |vb| {
+        if probe {
+            scene::SceneProbe::new(
+                cfg.hamlet.moment_tokens,
+                d,
+                scene_out,
+                vb.pp(scene::PROBE_PREFIX.trim_end_matches('.')),
+            )?;
+        }
         if memory {
             MemoryModule::new(&cfg.hamlet.memory, d, vb.pp("memory_transformer"))?;
         }

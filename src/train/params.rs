@@ -50,6 +50,14 @@ impl Params {
             .collect()
     }
 
+    /// The shape of a stored tensor, trainable or frozen.
+    pub fn tensor_shape(&self, name: &str) -> Option<Vec<usize>> {
+        self.trainable
+            .get(name)
+            .map(|v| v.as_tensor().dims().to_vec())
+            .or_else(|| self.frozen.get(name).map(|t| t.dims().to_vec()))
+    }
+
     pub fn trainable_names(&self) -> Vec<String> {
         self.trainable.keys().cloned().collect()
     }

@@ -33,6 +33,7 @@ use crate::model::preprocess::{rgb8_to_input, Stats};
 
 use super::cache::FrameCache;
 use super::params::Params;
+use super::scene::{self, SceneProbe, SceneTargets, PROBE_PREFIX};
 use super::{Stage, TrainError};
 
 /// TCL temperature τ.
@@ -53,7 +54,9 @@ pub fn is_trainable(stage: Stage, name: &str) -> bool {
     let moments = name == "backbone.moment_tokens";
     let backbone = name.starts_with("backbone.");
     let memory = name.starts_with("memory_transformer.");
+    let scene_probe = name.starts_with(super::scene::PROBE_PREFIX);
     match stage {
+        Stage::Scene => backbone || scene_probe,
         Stage::Base => backbone || head,
         Stage::Tcl => moments || projector,
         Stage::Hamlet => memory || head,
@@ -72,6 +75,8 @@ pub struct StageInputs {
     pub seed: u64,
     /// Probability of replacing a sample's normalized state by zeros (`--state-dropout`).
     pub state_dropout: f64,
+    /// The scene stage's regression targets (`None` for every other stage).
+    pub scene: Option<SceneTargets>,
 }
 
 /// One step's loss (a scalar on the autograd graph) and numbers worth logging beside it.
@@ -104,6 +109,11 @@ pub enum StageModel {
         head: ActionHead,
         features: FrameCache<FrameFeatures>,
     },
+    /// Vision pretraining: the backbone and two linear probes regress the scene vector.
+    Scene {
+        backbone: Backbone,
+        probe: SceneProbe,
+    },
     Tcl {
         backbone: Backbone,
         projector: MomentProjector,
@@ -128,6 +138,23 @@ impl StageModel {
             .iter()
             .any(|n| n.starts_with("backbone."));
         Ok(match stage {
+            Stage::Scene => {
+                let out = params
+                    .tensor_shape(&format!("{PROBE_PREFIX}moments.bias"))
+                    .and_then(|s| s.first().copied())
+                    .ok_or_else(|| {
+                        TrainError::Invalid("the scene stage's checkpoint has no probe".into())
+                    })?;
+                StageModel::Scene {
+                    probe: SceneProbe::new(
+                        backbone.num_moment_tokens(),
+                        d,
+                        out,
+                        vb.pp(PROBE_PREFIX.trim_end_matches('.')),
+                    )?,
+                    backbone,
+                }
+            }
             Stage::Base if backbone_frozen => StageModel::CachedFrames {
                 backbone,
                 head: ActionHead::new(&cfg.action_head, d, vb.pp("action_head"))?,
@@ -156,7 +183,7 @@ impl StageModel {
     /// Frames that went through the frozen backbone (or vision tower) into a cache so far.
     pub fn cached_frames(&self) -> usize {
         match self {
-            StageModel::Frames { .. } => 0,
+            StageModel::Frames { .. } | StageModel::Scene { .. } => 0,
             StageModel::CachedFrames { features, .. } => features.computed_frames(),
             StageModel::Tcl { images, .. } => images.computed_frames(),
             StageModel::Hamlet { features, .. } => features.computed_frames(),
@@ -166,7 +193,7 @@ impl StageModel {
     /// Seconds spent filling the cache (included in the run's time).
     pub fn cache_seconds(&self) -> f64 {
         match self {
-            StageModel::Frames { .. } => 0.0,
+            StageModel::Frames { .. } | StageModel::Scene { .. } => 0.0,
             StageModel::CachedFrames { features, .. } => features.compute_seconds(),
             StageModel::Tcl { images, .. } => images.compute_seconds(),
             StageModel::Hamlet { features, .. } => features.compute_seconds(),
@@ -283,6 +310,40 @@ impl StageModel {
                 Ok(StepLoss {
                     loss,
                     metrics: Vec::new(),
+                })
+            }
+            StageModel::Scene { backbone, probe } => {
+                let targets = inputs.scene.as_ref().ok_or_else(|| {
+                    TrainError::Invalid("the scene stage was started without its targets".into())
+                })?;
+                let batch = data.batch(frames)?;
+                let size = inputs.cfg.vision.image_size;
+                let views = inputs.cfg.embodiment.cameras.len();
+                let (mut moments_sse, mut images_sse) = (0.0, 0.0);
+                let loss = weighted_groups(inputs, &batch.samples, |idx| {
+                    let images = images_tensor(
+                        idx.iter()
+                            .map(|&i| batch.samples[i].images.iter().last().into_iter().flatten()),
+                        size,
+                    )?;
+                    let tokens = tokens_tensor(
+                        inputs,
+                        idx.iter().map(|&i| batch.samples[i].instruction.as_str()),
+                    )?;
+                    let feats = backbone.forward(&images, &tokens, true)?;
+                    let at: Vec<FrameRef> = idx.iter().map(|&i| batch.samples[i].at).collect();
+                    let g = scene::group_loss(probe, backbone, &feats, views, targets, data, &at)?;
+                    moments_sse += g.moments_sse;
+                    images_sse += g.images_sse;
+                    Ok(g.loss)
+                })?;
+                let values = (batch.samples.len() * targets.dim()) as f64;
+                Ok(StepLoss {
+                    loss,
+                    metrics: vec![
+                        ("moments_rmse", (moments_sse / values).sqrt()),
+                        ("images_rmse", (images_sse / values).sqrt()),
+                    ],
                 })
             }
             StageModel::Tcl {
@@ -691,6 +752,7 @@ mod tests {
             "memory_transformer.blocks.0.attn.q_proj.weight",
             "action_head.vlln.weight",
             "action_head.moment_to_repr.0.weight",
+            "scene_probe.moments.weight",
         ];
         let set = |stage| {
             names
@@ -698,12 +760,25 @@ mod tests {
                 .map(|n| is_trainable(stage, n))
                 .collect::<Vec<_>>()
         };
-        assert_eq!(set(Stage::Base), [true, true, true, false, true, false]);
-        assert_eq!(set(Stage::Tcl), [true, false, false, false, false, true]);
-        assert_eq!(set(Stage::Hamlet), [false, false, false, true, true, false]);
+        assert_eq!(
+            set(Stage::Scene),
+            [true, true, true, false, false, false, true]
+        );
+        assert_eq!(
+            set(Stage::Base),
+            [true, true, true, false, true, false, false]
+        );
+        assert_eq!(
+            set(Stage::Tcl),
+            [true, false, false, false, false, true, false]
+        );
+        assert_eq!(
+            set(Stage::Hamlet),
+            [false, false, false, true, true, false, false]
+        );
         assert_eq!(
             set(Stage::Multiframe),
-            [false, true, true, false, true, false]
+            [false, true, true, false, true, false, false]
         );
     }
 }

@@ -31,6 +31,7 @@ from .envs import (
     STEP_LIMITS,
     CoverAndStackEnv,
     PickPlaceThriceEnv,
+    SCENE_NAMES,
     PickPlaceTwiceEnv,
     SimState,
     SwapCubesEnv,

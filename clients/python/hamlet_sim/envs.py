@@ -59,6 +59,16 @@ class SimState:
     partial: bool
 
 
+#: object and site slots of :meth:`TabletopEnv.scene_state`
+SCENE_OBJECTS = 3
+SCENE_SITES = 3
+#: names of the scene vector's dimensions (``observation.environment_state``)
+SCENE_NAMES: tuple[str, ...] = tuple(
+    [f"object{i}.{c}" for i in range(SCENE_OBJECTS) for c in ("x", "y", "z")]
+    + [f"site{i}.{c}" for i in range(SCENE_SITES) for c in ("x", "y")]
+)
+
+
 def _point(v: Any) -> tuple[float, float]:
     p = snap(np.asarray(v, dtype=np.float64).reshape(2))
     return float(p[0]), float(p[1])
@@ -209,6 +219,27 @@ class TabletopEnv(gym.Env):
         self._success = state.success
         self._partial = state.partial
         return self._observe()
+
+    def scene_state(self) -> np.ndarray:
+        """The privileged scene vector (:data:`SCENE_NAMES`): what the cameras should let a
+        policy infer, recorded as ``observation.environment_state`` for vision pretraining.
+
+        Objects in :meth:`_scene_order` (x, y, height of the bottom), then sites (x, y); slots
+        a task does not use are 0. Never an input of the policy.
+        """
+        out = np.zeros(len(SCENE_NAMES), dtype=np.float32)
+        for slot, i in enumerate(self._scene_order()[:SCENE_OBJECTS]):
+            o = self.world.objects[i]
+            out[3 * slot : 3 * slot + 3] = (o.xy[0], o.xy[1], self.world.base(i))
+        base = 3 * SCENE_OBJECTS
+        for slot, site in enumerate(self.world.sites[:SCENE_SITES]):
+            out[base + 2 * slot : base + 2 * slot + 2] = site.xy
+        return out
+
+    def _scene_order(self) -> list[int]:
+        """Object indices in scene-vector order; a task with look-alike objects orders them by
+        a property the images show."""
+        return list(range(len(self.world.objects)))
 
     # ---------------------------------------------------------------- helpers
     def _update_flags(self) -> None:
@@ -370,6 +401,10 @@ class CoverAndStackEnv(TabletopEnv):
         d = [math.dist(layout["cube"], c) for c in layout["cups"]]
         near = 1 + int(np.argmin(d))
         self.progress = {"nearest": near, "other": 3 - near}
+
+    def _scene_order(self) -> list[int]:
+        # the cups look alike: the one nearest the cube (the one to cover it) comes first
+        return [0, self.progress["nearest"], self.progress["other"]]
 
     def _check(self) -> tuple[bool, bool]:
         w = self.world

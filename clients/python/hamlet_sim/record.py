@@ -13,7 +13,9 @@ Layout written (one parquet file per episode, images embedded as PNG):
 * ``meta/stats.json`` — the same statistics over the whole dataset (read by GR00T's loader and
   by LeRobot v2.0 readers; v2.1 readers aggregate ``episodes_stats.jsonl`` themselves);
 * ``data/chunk-000/episode_000000.parquet`` — columns ``observation.images.table``,
-  ``observation.images.wrist`` (struct ``{bytes: PNG, path}``), ``observation.state`` and
+  ``observation.images.wrist`` (struct ``{bytes: PNG, path}``), ``observation.state``,
+  ``observation.environment_state`` (the simulator's privileged scene vector, ``SCENE_NAMES``:
+  object positions and pad centres, for vision pretraining; never a policy input) and
   ``action`` (list<float32>), ``timestamp`` (float32), ``frame_index``, ``episode_index``,
   ``index``, ``task_index`` (int64).
 
@@ -38,7 +40,7 @@ import pyarrow.parquet as pq
 from PIL import Image
 from tqdm import tqdm
 
-from . import ACTION_NAMES, FPS, INSTRUCTIONS, STATE_NAMES, TASKS, make, make_expert, task_name
+from . import ACTION_NAMES, FPS, INSTRUCTIONS, SCENE_NAMES, STATE_NAMES, TASKS, make, make_expert, task_name
 from .world import IMAGE_SIZE
 
 CAMERAS = ("table", "wrist")
@@ -54,6 +56,11 @@ def features() -> dict[str, dict[str, Any]]:
     """The ``features`` block of ``meta/info.json``."""
     feats: dict[str, dict[str, Any]] = {f"observation.images.{c}": dict(_IMAGE_FEATURE) for c in CAMERAS}
     feats["observation.state"] = {"dtype": "float32", "shape": [len(STATE_NAMES)], "names": list(STATE_NAMES)}
+    feats["observation.environment_state"] = {
+        "dtype": "float32",
+        "shape": [len(SCENE_NAMES)],
+        "names": list(SCENE_NAMES),
+    }
     feats["action"] = {"dtype": "float32", "shape": [len(ACTION_NAMES)], "names": list(ACTION_NAMES)}
     feats["timestamp"] = {"dtype": "float32", **_SCALAR}
     for k in ("frame_index", "episode_index", "index", "task_index"):
@@ -66,6 +73,7 @@ def _schema() -> pa.Schema:
     fields = [pa.field(f"observation.images.{c}", image) for c in CAMERAS]
     fields += [
         pa.field("observation.state", pa.list_(pa.float32())),
+        pa.field("observation.environment_state", pa.list_(pa.float32())),
         pa.field("action", pa.list_(pa.float32())),
         pa.field("timestamp", pa.float32()),
         pa.field("frame_index", pa.int64()),
@@ -75,7 +83,12 @@ def _schema() -> pa.Schema:
     ]
     # what Hugging Face `datasets` (and so LeRobot) reads back as the column types
     hf: dict[str, Any] = {f"observation.images.{c}": {"_type": "Image"} for c in CAMERAS}
-    for k, n in (("observation.state", len(STATE_NAMES)), ("action", len(ACTION_NAMES))):
+    vectors = (
+        ("observation.state", len(STATE_NAMES)),
+        ("observation.environment_state", len(SCENE_NAMES)),
+        ("action", len(ACTION_NAMES)),
+    )
+    for k, n in vectors:
         hf[k] = {"feature": {"dtype": "float32", "_type": "Value"}, "length": n, "_type": "Sequence"}
     hf["timestamp"] = {"dtype": "float32", "_type": "Value"}
     for k in ("frame_index", "episode_index", "index", "task_index"):
@@ -131,19 +144,23 @@ def _merge_stats(parts: list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
     }
 
 
-def rollout_expert(env: Any, seed: int) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any]]:
-    """One expert episode: observations before each action, the actions, and the last info."""
+def rollout_expert(
+    env: Any, seed: int
+) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
+    """One expert episode: observations before each action, the actions, the last info, and
+    the privileged scene vector before each action (``TabletopEnv.scene_state``)."""
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed)
-    observations, actions = [], []
+    observations, actions, scenes = [], [], []
     done = False
     while not done:
         a = expert(obs)
         observations.append(obs)
+        scenes.append(env.unwrapped.scene_state())
         actions.append(a)
         obs, _, terminated, truncated, info = env.step(a)
         done = terminated or truncated
-    return observations, actions, info
+    return observations, actions, info, scenes
 
 
 def record(
@@ -185,13 +202,14 @@ def record(
     bar = tqdm(total=episodes, desc=f"record {name}", unit="ep", disable=not progress)
     ep = 0
     while ep < episodes:
-        observations, actions, info = rollout_expert(env, attempt)
+        observations, actions, info, scenes = rollout_expert(env, attempt)
         attempt += 1
         if not info["success"]:
             tqdm.write(f"warning: expert failed on seed {attempt - 1}; skipped")
             continue
         if first_frames is not None:
             observations, actions = observations[:first_frames], actions[:first_frames]
+            scenes = scenes[:first_frames]
         n = len(actions)
         frame_index = np.arange(n, dtype=np.int64)
         cols: dict[str, Any] = {}
@@ -202,9 +220,11 @@ def record(
                 {"bytes": _png(imgs[c][k]), "path": f"frame_{k:06d}.png"} for k in range(n)
             ]
         state = np.stack([o["state"] for o in observations]).astype(np.float32)
+        scene = np.stack(scenes).astype(np.float32)
         action = np.stack(actions).astype(np.float32)
         timestamp = (frame_index / fps).astype(np.float32)
         cols["observation.state"] = list(state)
+        cols["observation.environment_state"] = list(scene)
         cols["action"] = list(action)
         cols["timestamp"] = timestamp
         cols["frame_index"] = frame_index
@@ -218,6 +238,7 @@ def record(
 
         stats = {f"observation.images.{c}": _stats(imgs[c], image=True) for c in CAMERAS}
         stats["observation.state"] = _stats(state)
+        stats["observation.environment_state"] = _stats(scene)
         stats["action"] = _stats(action)
         for k in ("timestamp", "frame_index", "episode_index", "index", "task_index"):
             stats[k] = _stats(np.asarray(cols[k]))

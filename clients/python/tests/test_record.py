@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 from PIL import Image
 
-from hamlet_sim import INSTRUCTIONS, make, make_expert
+from hamlet_sim import INSTRUCTIONS, SCENE_NAMES, make, make_expert
 from hamlet_sim.record import main
 
 TASK = "CoverAndStack"  # the shortest expert episodes
@@ -46,6 +46,7 @@ def test_info_json(dataset: Path) -> None:
         }
     assert f["observation.state"] == {"dtype": "float32", "shape": [4], "names": ["x", "y", "z", "gripper"]}
     assert f["action"] == {"dtype": "float32", "shape": [4], "names": ["dx", "dy", "dz", "gripper"]}
+    assert f["observation.environment_state"] == {"dtype": "float32", "shape": [15], "names": list(SCENE_NAMES)}
     assert f["timestamp"]["dtype"] == "float32"
     for k in ("frame_index", "episode_index", "index", "task_index"):
         assert f[k]["dtype"] == "int64" and f[k]["shape"] == [1]
@@ -97,6 +98,16 @@ def test_parquet_columns_and_values(dataset: Path) -> None:
             assert d[f"observation.images.{cam}"][0]["path"].endswith(".png")
         np.testing.assert_array_equal(np.asarray(d["observation.state"][0], dtype=np.float32), obs["state"])
         np.testing.assert_array_equal(np.asarray(d["action"][0], dtype=np.float32), expert(obs))
+        assert schema.field("observation.environment_state").type == pa.list_(pa.float32())
+        np.testing.assert_array_equal(
+            np.asarray(d["observation.environment_state"][0], dtype=np.float32), env.unwrapped.scene_state()
+        )
+        # the scene vector follows the episode: the nearest cup (object 1) ends over the cube
+        # (object 0), the other cup (object 2) stacked on it, off the table
+        last = np.asarray(d["observation.environment_state"][-1])
+        np.testing.assert_allclose(last[3:5], last[0:2], atol=0.04)
+        np.testing.assert_allclose(last[6:8], last[3:5], atol=0.04)
+        assert last[8] > 0.0 and last[2] == 0.0
         offset += n
 
 

@@ -251,3 +251,28 @@ def test_expert_follows_resets() -> None:
             done = terminated or truncated
         assert info["success"]
     assert hamlet_sim.INSTRUCTIONS["PickPlaceTwice"] == INSTRUCTIONS["PickPlaceTwice"]
+
+
+def test_scene_state_names_objects_and_sites() -> None:
+    """The privileged scene vector: objects (x, y, height) in scene order, then sites (x, y)."""
+    assert len(hamlet_sim.SCENE_NAMES) == 15
+    env = make("SwapCubes")
+    env.reset(seed=4)
+    u = env.unwrapped
+    s = u.scene_state()
+    assert s.dtype == np.float32 and s.shape == (15,)
+    blue, green = u.world.objects
+    np.testing.assert_allclose(s[0:3], [blue.xy[0], blue.xy[1], 0.0], atol=1e-6)
+    np.testing.assert_allclose(s[3:6], [green.xy[0], green.xy[1], 0.0], atol=1e-6)
+    np.testing.assert_array_equal(s[6:9], 0.0)  # no third object
+    for i, site in enumerate(u.world.sites):
+        np.testing.assert_allclose(s[9 + 2 * i : 11 + 2 * i], site.xy, atol=1e-6)
+    # Cover-and-Stack: the cups look alike, so the one nearest the cube comes first
+    env = make("CoverAndStack")
+    env.reset(seed=4)
+    u = env.unwrapped
+    s = u.scene_state()
+    cube = u.world.objects[0].xy
+    d1, d2 = (math.dist(cube, s[3:5]), math.dist(cube, s[6:8]))
+    assert d1 < d2
+    np.testing.assert_array_equal(s[9:], 0.0)  # no sites

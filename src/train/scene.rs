@@ -1,0 +1,215 @@
+//! `hamlet train scene`: vision pretraining on the simulator's privileged scene state.
+//!
+//! GR00T N1.5 fine-tunes its action head on top of a VLM pretrained on web data; hamlet-tiny has
+//! no such weights, and a backbone trained end to end from random init by the flow-matching loss
+//! alone loses the scene from its features (docs/results, session 2), while a frozen random one
+//! keeps it only weakly readable (session 3). This stage stands in for the missing pretraining:
+//! the whole backbone (vision tower, connector, LM, moment tokens) learns to make the scene
+//! *linearly* readable from its output, by regressing, for every frame, the recorded
+//! `observation.environment_state` (object positions and pad centres) and `observation.state`
+//! (the gripper) through two linear probes:
+//!
+//! - `scene_probe.moments`: from the n_m moment outputs m'_t, concatenated — what the HAMLET
+//!   memory module reads, so its history is a history of the scene;
+//! - `scene_probe.images`: from the mean of the image-token outputs — what the action head's
+//!   cross-attention sees before it has learned where to look (and what the multi-frame
+//!   baseline's sequence is made of).
+//!
+//! The loss is the mean squared error of both in normalized units (per dimension, mean and std of
+//! the training frames). The probes are saved in the checkpoint (unused when serving; every
+//! later stage carries them frozen). The simulator's scene vector is never a policy input.
+
+use candle_core::{Device, Tensor, D};
+use candle_nn::{Module, VarBuilder};
+
+use crate::data::{FrameRef, LeRobotDataset, MultiDataset};
+use crate::model::backbone::Backbone;
+use crate::model::nn::Linear;
+
+use super::TrainError;
+
+/// Tensor-name prefix of the probes.
+pub const PROBE_PREFIX: &str = "scene_probe.";
+
+/// Targets below this spread are held constant by the data: not scaled up into noise.
+const MIN_STD: f32 = 1e-3;
+
+/// Per-dimension normalization of the regression target `[environment_state ‖ state]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneTargets {
+    pub env_state_dim: usize,
+    pub state_dim: usize,
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+}
+
+impl SceneTargets {
+    /// Statistics over every frame of `datasets`, which must all carry an environment state of
+    /// one width.
+    pub fn from_datasets(datasets: &[LeRobotDataset]) -> Result<Self, TrainError> {
+        let env_state_dim = scene_dim(datasets)?;
+        let state_dim = datasets.first().map_or(0, |d| d.state_dim());
+        let dim = env_state_dim + state_dim;
+        let (mut sum, mut sq, mut n) = (vec![0f64; dim], vec![0f64; dim], 0f64);
+        for d in datasets {
+            for e in d.episodes() {
+                for f in 0..e.len() {
+                    let row = e.env_state(f).unwrap_or(&[]).iter().chain(e.state(f));
+                    for (j, &v) in row.enumerate() {
+                        sum[j] += v as f64;
+                        sq[j] += (v as f64) * (v as f64);
+                    }
+                    n += 1.0;
+                }
+            }
+        }
+        if n == 0.0 {
+            return Err(TrainError::Invalid(
+                "scene pretraining: the datasets hold no frames".into(),
+            ));
+        }
+        let mean: Vec<f32> = sum.iter().map(|s| (s / n) as f32).collect();
+        let std = sq
+            .iter()
+            .zip(&mean)
+            .map(|(q, &m)| ((q / n - (m as f64).powi(2)).max(0.0).sqrt() as f32).max(MIN_STD))
+            .collect();
+        Ok(SceneTargets {
+            env_state_dim,
+            state_dim,
+            mean,
+            std,
+        })
+    }
+
+    pub fn dim(&self) -> usize {
+        self.env_state_dim + self.state_dim
+    }
+
+    /// The normalized target of one frame.
+    fn target(&self, data: &MultiDataset, f: FrameRef) -> Result<Vec<f32>, TrainError> {
+        let d = data
+            .datasets()
+            .get(f.dataset)
+            .ok_or_else(|| TrainError::Invalid(format!("no dataset {}", f.dataset)))?;
+        let e = d
+            .episodes()
+            .get(f.episode)
+            .filter(|e| f.frame < e.len())
+            .ok_or_else(|| {
+                TrainError::Invalid(format!(
+                    "{}: no frame {} of episode {}",
+                    d.root().display(),
+                    f.frame,
+                    f.episode
+                ))
+            })?;
+        let env = e.env_state(f.frame).ok_or_else(|| no_scene(d))?;
+        Ok(env
+            .iter()
+            .chain(e.state(f.frame))
+            .zip(self.mean.iter().zip(&self.std))
+            .map(|(&v, (&m, &s))| (v - m) / s)
+            .collect())
+    }
+}
+
+fn no_scene(d: &LeRobotDataset) -> TrainError {
+    TrainError::Invalid(format!(
+        "{}: no `observation.environment_state` feature; scene pretraining needs the simulator's \
+         scene vector (record the data with `python -m hamlet_sim.record`)",
+        d.root().display()
+    ))
+}
+
+/// The environment-state width shared by all `datasets` (an error if one lacks it or differs).
+pub fn scene_dim(datasets: &[LeRobotDataset]) -> Result<usize, TrainError> {
+    let mut dim = None;
+    for d in datasets {
+        let n = d.env_state_dim();
+        if n == 0 {
+            return Err(no_scene(d));
+        }
+        if *dim.get_or_insert(n) != n {
+            return Err(TrainError::Invalid(format!(
+                "{}: observation.environment_state has {n} values, another dataset has {}; \
+                 scene pretraining needs one width",
+                d.root().display(),
+                dim.unwrap_or(0)
+            )));
+        }
+    }
+    dim.ok_or_else(|| TrainError::Invalid("no datasets".into()))
+}
+
+/// The two linear read-outs of the backbone's output.
+pub struct SceneProbe {
+    from_moments: Linear,
+    from_images: Linear,
+}
+
+impl SceneProbe {
+    /// `n_m` moment rows and image rows of width `d` → `out` target values.
+    pub fn new(n_m: usize, d: usize, out: usize, vb: VarBuilder) -> candle_core::Result<Self> {
+        Ok(SceneProbe {
+            from_moments: Linear::new(n_m * d, out, true, vb.pp("moments"))?,
+            from_images: Linear::new(d, out, true, vb.pp("images"))?,
+        })
+    }
+
+    /// Squared errors of both read-outs of `features` ([B, S, d], a single-frame backbone output
+    /// with moment rows last) against `targets` [B, out]: (moments, images), each [B, out].
+    fn errors(
+        &self,
+        backbone: &Backbone,
+        features: &Tensor,
+        image_rows: usize,
+        targets: &Tensor,
+    ) -> candle_core::Result<(Tensor, Tensor)> {
+        let (_, moments) = backbone.split_moments(features)?;
+        let pooled = features.narrow(1, 0, image_rows)?.mean(1)?;
+        let m = self.from_moments.forward(&moments.flatten_from(1)?)?;
+        let i = self.from_images.forward(&pooled)?;
+        Ok(((m - targets)?.sqr()?, (i - targets)?.sqr()?))
+    }
+}
+
+/// Mean squared error of one group of frames (equal instruction length), both probes summed,
+/// with the per-probe sums of squared errors for the metrics.
+pub struct GroupLoss {
+    pub loss: Tensor,
+    pub moments_sse: f64,
+    pub images_sse: f64,
+}
+
+pub fn group_loss(
+    probe: &SceneProbe,
+    backbone: &Backbone,
+    features: &Tensor,
+    views: usize,
+    targets: &SceneTargets,
+    data: &MultiDataset,
+    frames: &[FrameRef],
+) -> Result<GroupLoss, TrainError> {
+    let rows = frames
+        .iter()
+        .map(|&f| targets.target(data, f))
+        .collect::<Result<Vec<_>, _>>()?;
+    let flat: Vec<f32> = rows.concat();
+    let target = Tensor::from_vec(flat, (frames.len(), targets.dim()), &Device::Cpu)?;
+    let (em, ei) = probe.errors(
+        backbone,
+        features,
+        backbone.num_image_tokens(views),
+        &target,
+    )?;
+    let sse =
+        |e: &Tensor| -> candle_core::Result<f64> { Ok(e.sum_all()?.to_scalar::<f32>()? as f64) };
+    let (moments_sse, images_sse) = (sse(&em)?, sse(&ei)?);
+    let loss = (em.mean(D::Minus1)? + ei.mean(D::Minus1)?)?.mean_all()?;
+    Ok(GroupLoss {
+        loss,
+        moments_sse,
+        images_sse,
+    })
+}
