@@ -253,7 +253,13 @@ fn scene_pretraining_makes_the_scene_readable_trains_the_backbone_only_and_serve
     let mut e = synthetic_episode("pick the cube", 24, 0.0);
     e.env_states.clear();
     write_dataset(&plain, 10.0, &[e]).expect("write");
-    let mut a = args(&[plain.clone()], tmp.path().join("scene-plain"), 2, 8, 1e-3);
+    let mut a = args(
+        std::slice::from_ref(&plain),
+        tmp.path().join("scene-plain"),
+        2,
+        8,
+        1e-3,
+    );
     a.init = Some(init.clone());
     let err = train(Stage::Scene, &a)
         .expect_err("no scene vector")

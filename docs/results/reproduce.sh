@@ -1,18 +1,21 @@
 #!/usr/bin/env bash
 # Reproduces the history-task experiment (the paper's Table 1, here on the tabletop simulator):
-# record demonstrations, train base / multiframe / HAMLET without TCL / TCL + HAMLET, serve each
+# record demonstrations, pretrain the backbone on the scene (scene), train base / multiframe /
+# HAMLET without TCL / TCL + HAMLET, serve each
 # policy and evaluate it over gRPC, then write docs/results/history-tasks.{md,json}.
 #
 # Usage (from the repository root):  bash docs/results/reproduce.sh
-# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 BASE_STEPS=16000 STAGE_STEPS=3000
+# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 SCENE_STEPS=12000 BASE_STEPS=8000 STAGE_STEPS=3000
 #   TCL_STEPS=300 MULTIFRAME_STEPS=$STAGE_STEPS BATCH=16 LR=1e-3 THREADS=1 JOBS=2
 #   APPROACH=150 (extra demonstrations per task of which only the first APPROACH_FRAMES=32
 #     frames are kept: the approach from the ready pose, where only the images tell where to go;
 #     0 = none)
-#   FREEZE=backbone. (name prefixes frozen in base and multiframe: hamlet-tiny's random backbone
-#     stays as initialised, GR00T N1.5's fine-tuning split; FREEZE= trains everything, which
-#     collapses the image features, see docs/results/README.md)
-#   STATE_DROPOUT=0.5 (--state-dropout of the flow-matching stages: base, hamlet, multiframe)
+#   SCENE_STEPS: vision pretraining (`hamlet train scene`: the backbone learns to make the
+#     simulator's scene vector linearly readable; 0 = none, the backbone stays at random init)
+#   FREEZE=backbone. (name prefixes frozen in base and multiframe: the pretrained backbone stays
+#     as the scene stage left it, GR00T N1.5's fine-tuning split; FREEZE= trains everything,
+#     which from random init collapses the image features, see docs/results/README.md)
+#   STATE_DROPOUT=0.3 (--state-dropout of the flow-matching stages: base, hamlet, multiframe)
 #   WORK=runs/history-tasks
 #   OUT=docs/results/history-tasks (where the .md/.json go; point it elsewhere for a smoke run)
 # JOBS=2 runs independent stages (and evaluations) two at a time, each on THREADS threads:
@@ -24,7 +27,8 @@ cd "$(dirname "$0")/../.."
 EPISODES=${EPISODES:-50}
 TRIALS=${TRIALS:-50}
 SEED=${SEED:-0}
-BASE_STEPS=${BASE_STEPS:-16000}
+SCENE_STEPS=${SCENE_STEPS:-12000}
+BASE_STEPS=${BASE_STEPS:-8000}
 STAGE_STEPS=${STAGE_STEPS:-3000}
 TCL_STEPS=${TCL_STEPS:-300}
 MULTIFRAME_STEPS=${MULTIFRAME_STEPS:-$STAGE_STEPS}
@@ -35,7 +39,7 @@ THREADS=${THREADS:-1}
 APPROACH=${APPROACH:-150}
 APPROACH_FRAMES=${APPROACH_FRAMES:-32}
 FREEZE=${FREEZE-backbone.}
-STATE_DROPOUT=${STATE_DROPOUT:-0.5}
+STATE_DROPOUT=${STATE_DROPOUT:-0.3}
 WORK=${WORK:-runs/history-tasks}
 OUT=${OUT:-docs/results/history-tasks}
 TASKS=(PickPlaceTwice CoverAndStack SwapCubes PickPlaceThrice)
@@ -102,7 +106,12 @@ pair() {
   fi
 }
 
-train base "$WORK/base" "$BASE_STEPS" "${FREEZE_ARGS[@]}" "${DROPOUT_ARGS[@]}"
+BASE_INIT=()
+if [ "$SCENE_STEPS" -gt 0 ]; then
+  train scene "$WORK/scene" "$SCENE_STEPS"
+  BASE_INIT=(--init "$WORK/scene")
+fi
+train base "$WORK/base" "$BASE_STEPS" "${BASE_INIT[@]}" "${FREEZE_ARGS[@]}" "${DROPOUT_ARGS[@]}"
 no_tcl() { train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base" "${DROPOUT_ARGS[@]}"; }
 with_tcl() {
   train tcl "$WORK/tcl" "$TCL_STEPS" --init "$WORK/base"

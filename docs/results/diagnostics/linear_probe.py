@@ -45,7 +45,8 @@ def load_safetensors(path: Path) -> dict[str, np.ndarray]:
 def ridge_r2(features: np.ndarray, targets: np.ndarray, lam: float = 1.0, train: int = 300) -> tuple[np.ndarray, np.ndarray]:
     f = (features - features[:train].mean(0)) / (features[:train].std(0) + 1e-8)
     a = np.c_[f, np.ones(len(f))]
-    w = np.linalg.solve(a[:train].T @ a[:train] + lam * np.eye(a.shape[1]), a[:train].T @ targets[:train])
+    penalty = np.diag(np.r_[np.ones(f.shape[1]), 0.0])  # the intercept is not shrunk
+    w = np.linalg.solve(a[:train].T @ a[:train] + lam * penalty, a[:train].T @ targets[:train])
     pred, truth = a[train:] @ w, targets[train:]
     r2 = 1 - ((pred - truth) ** 2).sum(0) / ((truth - truth.mean(0)) ** 2).sum(0)
     return r2, np.abs(pred - truth).mean(0)

@@ -51,7 +51,8 @@ def frames(task: str) -> tuple[list[np.ndarray], np.ndarray, str]:
 def ridge_mae(features: np.ndarray, targets: np.ndarray, lam: float = 1.0) -> np.ndarray:
     f = (features - features[:TRAIN].mean(0)) / (features[:TRAIN].std(0) + 1e-8)
     a = np.c_[f, np.ones(len(f))]
-    w = np.linalg.solve(a[:TRAIN].T @ a[:TRAIN] + lam * np.eye(a.shape[1]), a[:TRAIN].T @ targets[:TRAIN])
+    penalty = np.diag(np.r_[np.ones(f.shape[1]), 0.0])  # the intercept is not shrunk
+    w = np.linalg.solve(a[:TRAIN].T @ a[:TRAIN] + lam * penalty, a[:TRAIN].T @ targets[:TRAIN])
     return np.abs(a[TRAIN:] @ w - targets[TRAIN:]).mean(0)
 
 
