@@ -5,7 +5,7 @@
 # policy and evaluate it over gRPC, then write docs/results/history-tasks.{md,json}.
 #
 # Usage (from the repository root):  bash docs/results/reproduce.sh
-# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 SCENE_STEPS=12000 BASE_STEPS=8000 STAGE_STEPS=3000
+# Knobs (environment): EPISODES=50 TRIALS=50 SEED=0 SCENE_STEPS=12000 BASE_STEPS=9000 STAGE_STEPS=3000
 #   TCL_STEPS=300 MULTIFRAME_STEPS=$STAGE_STEPS BATCH=16 LR=1e-3 THREADS=1 JOBS=2
 #   APPROACH=150 (extra demonstrations per task of which only the first APPROACH_FRAMES=32
 #     frames are kept: the approach from the ready pose, where only the images tell where to go;
@@ -28,7 +28,7 @@ EPISODES=${EPISODES:-50}
 TRIALS=${TRIALS:-50}
 SEED=${SEED:-0}
 SCENE_STEPS=${SCENE_STEPS:-12000}
-BASE_STEPS=${BASE_STEPS:-8000}
+BASE_STEPS=${BASE_STEPS:-9000}
 STAGE_STEPS=${STAGE_STEPS:-3000}
 TCL_STEPS=${TCL_STEPS:-300}
 MULTIFRAME_STEPS=${MULTIFRAME_STEPS:-$STAGE_STEPS}

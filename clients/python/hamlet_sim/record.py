@@ -47,6 +47,8 @@ CAMERAS = ("table", "wrist")
 CODEBASE_VERSION = "v2.1"
 CHUNKS_SIZE = 1000
 DATA_PATH = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
+#: the share of the expert's moving steps that ``--action-noise`` perturbs
+NOISE_FRACTION = 0.5
 
 _IMAGE_FEATURE = {"dtype": "image", "shape": [IMAGE_SIZE, IMAGE_SIZE, 3], "names": ["height", "width", "channel"]}
 _SCALAR = {"shape": [1], "names": None}
@@ -145,12 +147,20 @@ def _merge_stats(parts: list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
 
 
 def rollout_expert(
-    env: Any, seed: int
+    env: Any, seed: int, action_noise: float = 0.0
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
-    the privileged scene vector before each action (``TabletopEnv.scene_state``)."""
+    the privileged scene vector before each action (``TabletopEnv.scene_state``).
+
+    ``action_noise`` > 0 (DART-style): the env executes the expert's x/y/z command plus
+    N(0, σ²) noise (clipped to the action box) on a random :data:`NOISE_FRACTION` of the steps
+    that move, while the *recorded* action stays the expert's own. The expert's moves are feedback on the gripper's position, so it corrects the
+    perturbation on the next steps and the demonstration shows corrections a perfect rollout
+    never contains. The noise stream is seeded by ``seed``.
+    """
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed)
+    noise_rng = np.random.default_rng([int(seed), 0xDA27])
     observations, actions, scenes = [], [], []
     done = False
     while not done:
@@ -158,7 +168,15 @@ def rollout_expert(
         observations.append(obs)
         scenes.append(env.unwrapped.scene_state())
         actions.append(a)
-        obs, _, terminated, truncated, info = env.step(a)
+        executed = a
+        # Only moves are perturbed (a grasp or release commands no motion, and shaking the
+        # fingers while they close would make the expert miss: it never re-tries a grasp), and
+        # only half of them: a move ends when the gripper lands exactly on its target, which a
+        # perturbed step never does.
+        if action_noise > 0 and np.any(a[:3] != 0.0) and noise_rng.random() < NOISE_FRACTION:
+            executed = a.copy()
+            executed[:3] = np.clip(a[:3] + noise_rng.normal(0.0, action_noise, 3), -1.0, 1.0)
+        obs, _, terminated, truncated, info = env.step(executed)
         done = terminated or truncated
     return observations, actions, info, scenes
 
@@ -172,6 +190,7 @@ def record(
     overwrite: bool = False,
     progress: bool = True,
     first_frames: int | None = None,
+    action_noise: float = 0.0,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -184,6 +203,8 @@ def record(
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
+    if not 0.0 <= action_noise <= 1.0:
+        raise ValueError(f"action_noise must be in [0, 1], got {action_noise}")
     name = task_name(task)
     root = Path(out)
     if root.exists() and any(root.iterdir()):
@@ -202,7 +223,14 @@ def record(
     bar = tqdm(total=episodes, desc=f"record {name}", unit="ep", disable=not progress)
     ep = 0
     while ep < episodes:
-        observations, actions, info, scenes = rollout_expert(env, attempt)
+        failed = attempt - seed - ep
+        if failed >= max(10, episodes):
+            # never loop forever on settings under which the expert cannot succeed
+            raise ValueError(
+                f"the expert failed on {failed} of {attempt - seed} seeds from {seed}; giving up"
+                + (f" (is --action-noise {action_noise} too large?)" if action_noise > 0 else "")
+            )
+        observations, actions, info, scenes = rollout_expert(env, attempt, action_noise)
         attempt += 1
         if not info["success"]:
             tqdm.write(f"warning: expert failed on seed {attempt - 1}; skipped")
@@ -298,11 +326,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="N",
         help="keep only the first N frames of each demonstration (the approach phase)",
     )
+    p.add_argument(
+        "--action-noise",
+        type=float,
+        default=0.0,
+        metavar="SIGMA",
+        help="DART-style: execute the expert's x/y/z command plus N(0, SIGMA^2) noise, record the "
+        "expert's own action, so the demonstrations contain corrections (default 0: none)",
+    )
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error("--episodes must be at least 1")
     if args.first_frames is not None and args.first_frames < 1:
         p.error("--first-frames must be at least 1")
+    if not 0.0 <= args.action_noise <= 1.0:
+        p.error("--action-noise must be in [0, 1]")
     try:
         info = record(
             args.task,
@@ -312,6 +350,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             overwrite=args.overwrite,
             progress=not args.quiet,
             first_frames=args.first_frames,
+            action_noise=args.action_noise,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 from hamlet_sim import INSTRUCTIONS, SCENE_NAMES, make, make_expert
-from hamlet_sim.record import main
+from hamlet_sim.record import NOISE_FRACTION, main
 
 TASK = "CoverAndStack"  # the shortest expert episodes
 
@@ -156,3 +156,38 @@ def test_first_frames_must_be_positive(tmp_path: Path, capsys: pytest.CaptureFix
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--first-frames", "0"])
     assert "--first-frames must be at least 1" in capsys.readouterr().err
+
+
+def test_action_noise_records_the_expert_s_corrections(dataset: Path, tmp_path: Path) -> None:
+    """--action-noise σ: the states come from executing the expert's command plus noise, the
+    recorded actions are the expert's own at those states, and every demonstration succeeds."""
+    out = tmp_path / "dart"
+    assert main(["--task", TASK, "--episodes", "2", "--seed", "7", "--out", str(out), "--quiet", "--action-noise", "0.3"]) == 0
+    for k in range(2):
+        name = f"data/chunk-000/episode_{k:06d}.parquet"
+        noisy, clean = pq.read_table(out / name).to_pydict(), pq.read_table(dataset / name).to_pydict()
+        assert noisy["observation.state"] != clean["observation.state"]  # another trajectory
+        # Replay: the same noise stream on the recorded actions reproduces the recorded states,
+        # and a fresh expert answers each of those states with the recorded action.
+        env = make(TASK)
+        obs, _ = env.reset(seed=7 + k)
+        expert = make_expert(env, seed=7 + k)
+        rng = np.random.default_rng([7 + k, 0xDA27])
+        differs = 0
+        for state, action in zip(noisy["observation.state"], noisy["action"]):
+            np.testing.assert_array_equal(obs["state"], np.asarray(state, dtype=np.float32))
+            label = np.asarray(action, dtype=np.float32)
+            np.testing.assert_array_equal(expert(obs), label)
+            executed = label.copy()
+            # grasps and releases are not perturbed, moves half of the time
+            if np.any(label[:3] != 0.0) and rng.random() < NOISE_FRACTION:
+                executed[:3] = np.clip(label[:3] + rng.normal(0.0, 0.3, 3), -1.0, 1.0)
+            differs += int(not np.array_equal(executed, label))
+            obs, _, terminated, truncated, info = env.step(executed)
+        assert terminated and info["success"] and differs > 0
+
+
+def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--action-noise", "-0.1"])
+    assert "--action-noise must be in [0, 1]" in capsys.readouterr().err
