@@ -54,7 +54,7 @@ pub fn is_trainable(stage: Stage, name: &str) -> bool {
     let moments = name == "backbone.moment_tokens";
     let backbone = name.starts_with("backbone.");
     let memory = name.starts_with("memory_transformer.");
-    let scene_probe = name.starts_with(super::scene::PROBE_PREFIX);
+    let scene_probe = name.starts_with(PROBE_PREFIX);
     match stage {
         Stage::Scene => backbone || scene_probe,
         Stage::Base => backbone || head,

@@ -154,9 +154,10 @@ def rollout_expert(
 
     ``action_noise`` > 0 (DART-style): the env executes the expert's x/y/z command plus
     N(0, σ²) noise (clipped to the action box) on a random :data:`NOISE_FRACTION` of the steps
-    that move, while the *recorded* action stays the expert's own. The expert's moves are feedback on the gripper's position, so it corrects the
-    perturbation on the next steps and the demonstration shows corrections a perfect rollout
-    never contains. The noise stream is seeded by ``seed``.
+    that move, while the *recorded* action stays the expert's own. The expert's moves are
+    feedback on the gripper's position, so it corrects the perturbation on the next steps and
+    the demonstration shows corrections a perfect rollout never contains. The noise stream is
+    seeded by ``seed``.
     """
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed)

@@ -191,3 +191,20 @@ def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureF
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--action-noise", "-0.1"])
     assert "--action-noise must be in [0, 1]" in capsys.readouterr().err
+
+
+def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """Settings under which no demonstration succeeds end with an error, not an endless loop."""
+    import hamlet_sim.record as rec
+
+    calls = []
+
+    def failing(env, seed, action_noise=0.0):  # type: ignore[no-untyped-def]
+        calls.append(seed)
+        return [], [], {"success": False}, []
+
+    monkeypatch.setattr(rec, "rollout_expert", failing)
+    assert main(["--task", TASK, "--episodes", "3", "--seed", "5", "--out", str(tmp_path / "x"), "--quiet"]) == 2
+    assert calls == list(range(5, 15))  # max(10, episodes) seeds tried
+    assert "the expert failed on 10 of 10 seeds from 5" in capsys.readouterr().err
