@@ -70,6 +70,11 @@ class ScriptedExpert:
             kind = op[0]
             if kind == "move":
                 a = self._move(op[1], op[2], op[3])
+                if a is None and self._grasp_descent(self._k) and w.opening < 1.0:
+                    # At the grasp pose with the fingers not fully open: only after a failed close
+                    # (a nominal plan always arrives open). A close grasps when the opening passes
+                    # the object's width, so open fully before closing again.
+                    return np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32)
                 if a is not None:
                     return a
             elif kind == "close":
@@ -95,24 +100,24 @@ class ScriptedExpert:
         """Index of the operation being executed (for tests and debugging)."""
         return self._k
 
+    def grasp_descent(self) -> tuple[int, np.ndarray, float, float] | None:
+        """``(object, grasp pose, xy speed, z speed)`` while the current operation is the descent
+        to a grasp (a move followed by a close), else None. Call after the action of the step;
+        the recorder uses it to stage deliberate misses (``--miss-rate``)."""
+        if self._episode != self.env.episode_id or not self._grasp_descent(self._k):
+            return None
+        op = self._ops[self._k]
+        return int(self._ops[self._k + 1][1]), op[1].copy(), op[2], op[3]
+
     # ---------------------------------------------------------------- primitives
+    def _grasp_descent(self, k: int) -> bool:
+        return k + 1 < len(self._ops) and self._ops[k][0] == "move" and self._ops[k + 1][0] == "close"
+
     def _grip_cmd(self) -> float:
         return 1.0 if self.env.world.held is not None else -1.0
 
     def _move(self, target: np.ndarray, sxy: float, sz: float) -> np.ndarray | None:
-        d = target - self.env.world.grip
-        if np.all(np.abs(d) < 1e-9):
-            return None
-        f = 1.0
-        nxy = math.hypot(d[0], d[1])
-        if nxy > sxy * MAX_XY_SPEED:
-            f = min(f, sxy * MAX_XY_SPEED / nxy)
-        if abs(d[2]) > sz * MAX_Z_SPEED:
-            f = min(f, sz * MAX_Z_SPEED / abs(d[2]))
-        s = d * f
-        return np.array(
-            [s[0] / MAX_XY_SPEED, s[1] / MAX_XY_SPEED, s[2] / MAX_Z_SPEED, self._grip_cmd()], dtype=np.float32
-        )
+        return move_action(self.env.world.grip, target, sxy, sz, self._grip_cmd())
 
     def _speed(self) -> tuple[float, float]:
         return float(self.rng.uniform(*SPEED_RANGE)), float(self.rng.uniform(*SPEED_RANGE))
@@ -173,6 +178,22 @@ class ScriptedExpert:
             self._transfer(0, "cube", lay["aux"], lay[green], 0.0)
         else:
             raise ValueError(f"no expert for task {name!r}")
+
+
+def move_action(grip: np.ndarray, target: np.ndarray, sxy: float, sz: float, grip_cmd: float) -> np.ndarray | None:
+    """The action of one straight-line step from ``grip`` towards ``target`` at fractions ``sxy``
+    / ``sz`` of the max speeds (cut to land exactly on the target), or None when already there."""
+    d = target - grip
+    if np.all(np.abs(d) < 1e-9):
+        return None
+    f = 1.0
+    nxy = math.hypot(d[0], d[1])
+    if nxy > sxy * MAX_XY_SPEED:
+        f = min(f, sxy * MAX_XY_SPEED / nxy)
+    if abs(d[2]) > sz * MAX_Z_SPEED:
+        f = min(f, sz * MAX_Z_SPEED / abs(d[2]))
+    s = d * f
+    return np.array([s[0] / MAX_XY_SPEED, s[1] / MAX_XY_SPEED, s[2] / MAX_Z_SPEED, grip_cmd], dtype=np.float32)
 
 
 def make_expert(env: gym.Env, seed: int | None = None) -> ScriptedExpert:

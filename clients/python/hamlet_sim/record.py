@@ -41,7 +41,8 @@ from PIL import Image
 from tqdm import tqdm
 
 from . import ACTION_NAMES, FPS, INSTRUCTIONS, SCENE_NAMES, STATE_NAMES, TASKS, make, make_expert, task_name
-from .world import IMAGE_SIZE
+from .expert import move_action
+from .world import GRASP_TOL, IMAGE_SIZE, snap
 
 CAMERAS = ("table", "wrist")
 CODEBASE_VERSION = "v2.1"
@@ -49,6 +50,9 @@ CHUNKS_SIZE = 1000
 DATA_PATH = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
 #: the share of the expert's moving steps that ``--action-noise`` perturbs
 NOISE_FRACTION = 0.5
+#: how far from the object ``--miss-rate`` closes the fingers (table units; a grasp needs
+#: < GRASP_TOL, and a policy's misses measured 0.03–0.06)
+MISS_RADIUS = (GRASP_TOL + 0.01, 0.065)
 
 _IMAGE_FEATURE = {"dtype": "image", "shape": [IMAGE_SIZE, IMAGE_SIZE, 3], "names": ["height", "width", "channel"]}
 _SCALAR = {"shape": [1], "names": None}
@@ -147,7 +151,7 @@ def _merge_stats(parts: list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
 
 
 def rollout_expert(
-    env: Any, seed: int, action_noise: float = 0.0
+    env: Any, seed: int, action_noise: float = 0.0, miss_rate: float = 0.0
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -158,11 +162,22 @@ def rollout_expert(
     feedback on the gripper's position, so it corrects the perturbation on the next steps and
     the demonstration shows corrections a perfect rollout never contains. The noise stream is
     seeded by ``seed``.
+
+    ``miss_rate`` > 0: that share of the grasps is deliberately missed, to demonstrate recovery.
+    At the start of the descent to a grasp the env executes, instead of the expert's moves, a
+    descent to a point :data:`MISS_RADIUS` away from the object and a close on nothing; then the
+    expert takes over again from where the fingers are. The recorded actions stay the expert's
+    own throughout: towards the object while the detour heads elsewhere, and, once the fingers
+    have closed on nothing, open and go to the object (the state a policy that missed is in).
     """
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed)
     noise_rng = np.random.default_rng([int(seed), 0xDA27])
+    miss_rng = np.random.default_rng([int(seed), 0x3155])
     observations, actions, scenes = [], [], []
+    decided: set[int] = set()  # plan steps whose miss-or-not has been drawn
+    miss_target: np.ndarray | None = None
+    miss_speed = (1.0, 1.0)
     done = False
     while not done:
         a = expert(obs)
@@ -170,11 +185,30 @@ def rollout_expert(
         scenes.append(env.unwrapped.scene_state())
         actions.append(a)
         executed = a
-        # Only moves are perturbed (a grasp or release commands no motion, and shaking the
-        # fingers while they close would make the expert miss: it never re-tries a grasp), and
-        # only half of them: a move ends when the gripper lands exactly on its target, which a
-        # perturbed step never does.
-        if action_noise > 0 and np.any(a[:3] != 0.0) and noise_rng.random() < NOISE_FRACTION:
+        descent = expert.grasp_descent() if miss_rate > 0 else None
+        if descent is not None and expert.phase not in decided:
+            decided.add(expert.phase)
+            if miss_rng.random() < miss_rate:
+                _, pose, sxy, sz = descent
+                angle = miss_rng.uniform(0.0, 2.0 * np.pi)
+                radius = miss_rng.uniform(*MISS_RADIUS)
+                miss_target = snap(pose + radius * np.array([np.cos(angle), np.sin(angle), 0.0]))
+                miss_target[:2] = np.clip(miss_target[:2], 0.0, 1.0)
+                miss_speed = (sxy, sz)
+        if miss_target is not None:
+            w = env.unwrapped.world
+            step = move_action(w.grip, miss_target, *miss_speed, -1.0)
+            if step is not None:
+                executed = step
+            elif w.opening > 0.0 and w.held is None:
+                executed = np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)  # close on nothing
+            else:
+                miss_target = None  # closed (on nothing, or on something by bad luck): the expert goes on
+        # Only the expert's moves are perturbed (a grasp or release commands no motion, and
+        # shaking the fingers while they close would make the expert miss), and only half of
+        # them: a move ends when the gripper lands exactly on its target, which a perturbed step
+        # never does. A detour is not perturbed.
+        if miss_target is None and action_noise > 0 and np.any(a[:3] != 0.0) and noise_rng.random() < NOISE_FRACTION:
             executed = a.copy()
             executed[:3] = np.clip(a[:3] + noise_rng.normal(0.0, action_noise, 3), -1.0, 1.0)
         obs, _, terminated, truncated, info = env.step(executed)
@@ -192,6 +226,7 @@ def record(
     progress: bool = True,
     first_frames: int | None = None,
     action_noise: float = 0.0,
+    miss_rate: float = 0.0,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -201,11 +236,15 @@ def record(
     ``first_frames``: keep only each demonstration's first N frames (the approach from the ready
     pose to the first object, where the state is the same in every episode and only the images
     tell where to go); used to oversample that phase in training.
+
+    ``action_noise`` and ``miss_rate``: see :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
     if not 0.0 <= action_noise <= 1.0:
         raise ValueError(f"action_noise must be in [0, 1], got {action_noise}")
+    if not 0.0 <= miss_rate <= 1.0:
+        raise ValueError(f"miss_rate must be in [0, 1], got {miss_rate}")
     name = task_name(task)
     root = Path(out)
     if root.exists() and any(root.iterdir()):
@@ -231,7 +270,7 @@ def record(
                 f"the expert failed on {failed} of {attempt - seed} seeds from {seed}; giving up"
                 + (f" (is --action-noise {action_noise} too large?)" if action_noise > 0 else "")
             )
-        observations, actions, info, scenes = rollout_expert(env, attempt, action_noise)
+        observations, actions, info, scenes = rollout_expert(env, attempt, action_noise, miss_rate)
         attempt += 1
         if not info["success"]:
             tqdm.write(f"warning: expert failed on seed {attempt - 1}; skipped")
@@ -335,6 +374,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="DART-style: execute the expert's x/y/z command plus N(0, SIGMA^2) noise, record the "
         "expert's own action, so the demonstrations contain corrections (default 0: none)",
     )
+    p.add_argument(
+        "--miss-rate",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="the share of grasps the expert deliberately misses and then recovers from (the "
+        "recorded actions are the recovery, never the miss; default 0: none)",
+    )
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error("--episodes must be at least 1")
@@ -342,6 +389,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--first-frames must be at least 1")
     if not 0.0 <= args.action_noise <= 1.0:
         p.error("--action-noise must be in [0, 1]")
+    if not 0.0 <= args.miss_rate <= 1.0:
+        p.error("--miss-rate must be in [0, 1]")
     try:
         info = record(
             args.task,
@@ -352,6 +401,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress=not args.quiet,
             first_frames=args.first_frames,
             action_noise=args.action_noise,
+            miss_rate=args.miss_rate,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

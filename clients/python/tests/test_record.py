@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 from hamlet_sim import INSTRUCTIONS, SCENE_NAMES, make, make_expert
-from hamlet_sim.record import NOISE_FRACTION, main
+from hamlet_sim.record import MISS_RADIUS, NOISE_FRACTION, main
 
 TASK = "CoverAndStack"  # the shortest expert episodes
 
@@ -187,10 +187,39 @@ def test_action_noise_records_the_expert_s_corrections(dataset: Path, tmp_path: 
         assert terminated and info["success"] and differs > 0
 
 
+def test_miss_rate_records_recoveries_from_missed_grasps(dataset: Path, tmp_path: Path) -> None:
+    """--miss-rate 1: every grasp is first missed on purpose (the fingers close on nothing, away
+    from the object), the recorded actions there already lead back (open, move towards the
+    object), the expert then grasps from there, and the demonstrations succeed."""
+    out = tmp_path / "miss"
+    assert main(["--task", TASK, "--episodes", "2", "--seed", "7", "--out", str(out), "--quiet", "--miss-rate", "1"]) == 0
+    assert json.loads((out / "meta" / "info.json").read_text())["total_episodes"] == 2  # only successes are kept
+    for k in range(2):
+        name = f"data/chunk-000/episode_{k:06d}.parquet"
+        clean = np.asarray(pq.read_table(dataset / name).to_pydict()["observation.state"])
+        assert not np.any(clean[:, 3] == 0.0)  # a nominal demonstration never closes on nothing
+        t = pq.read_table(out / name).to_pydict()
+        state, action = np.asarray(t["observation.state"]), np.asarray(t["action"])
+        closed_on_nothing = np.flatnonzero(state[:, 3] == 0.0)
+        starts = [int(i) for i in closed_on_nothing if i - 1 not in closed_on_nothing]
+        assert len(starts) == 2  # Cover-and-Stack grasps two cups: two misses
+        for i in starts:
+            # the next close starts at the real grasp pose: fully open, commanding a close
+            j = next(j for j in range(i, len(state)) if state[j, 3] == 1.0 and action[j, 3] > 0)
+            miss = state[j, :2] - state[i, :2]
+            assert MISS_RADIUS[0] - 1e-3 <= np.hypot(*miss) <= MISS_RADIUS[1] + 1e-3
+            assert state[i, 2] < 0.15  # low, where the grasp should have been
+            assert action[i, 3] < 0  # the label opens the fingers ...
+            assert np.dot(action[i, :2], miss) > 0  # ... and heads for the object
+
+
 def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--action-noise", "-0.1"])
     assert "--action-noise must be in [0, 1]" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--miss-rate", "1.5"])
+    assert "--miss-rate must be in [0, 1]" in capsys.readouterr().err
 
 
 def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -200,7 +229,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 

@@ -1,0 +1,70 @@
+"""Does a served policy grasp the first object, and how far off is it when it closes?
+
+Usage: python docs/results/diagnostics/first_grasp.py HOST:PORT TASK EPISODES [--execute K] [--calls N]
+
+Closed loop from seeds 6000... for at most N calls (default 12). Per episode it records:
+* the smallest xy distance between the fingers and the first object to grasp (the cube; in
+  Cover-and-Stack the nearest cup) — the "closest approach" of closest_approach.py;
+* the xy distance at the first step the policy commands a close with the fingers low (z < 0.15):
+  the precision that actually matters (a grasp needs < 0.025, world.GRASP_TOL);
+* whether the first object was grasped at any time within the calls.
+This separates "never gets there" from "gets there but closes in the wrong place" from
+"grasps". It is sharper than closed-loop partial success, which also needs the carry and place.
+"""
+import argparse
+import uuid
+
+import gymnasium as gym
+import numpy as np
+
+import hamlet_sim  # noqa: F401  (registers the envs)
+from hamlet_client import PolicyClient
+
+p = argparse.ArgumentParser()
+p.add_argument("server")
+p.add_argument("task")
+p.add_argument("episodes", type=int)
+p.add_argument("--execute", type=int, default=None, help="actions of each chunk to execute (default all)")
+p.add_argument("--calls", type=int, default=12)
+args = p.parse_args()
+
+env = gym.make(f"hamlet_sim/{args.task}-v0")
+closest, at_close, grasped = [], [], []
+with PolicyClient(args.server) as client:
+    for s in range(args.episodes):
+        obs, _ = env.reset(seed=6000 + s)
+        u = env.unwrapped
+        w = u.world
+        idx = 0 if args.task != "CoverAndStack" else u.progress["nearest"]
+        target = w.objects[idx].xy.copy()
+        best, first_close, got = 9.0, None, False
+        ep = client.start_episode(u.instruction, episode_id=f"grasp-{s}-{uuid.uuid4().hex[:6]}")
+        with ep:
+            for _ in range(args.calls):
+                chunk = ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"])
+                if args.execute:
+                    chunk = chunk[: args.execute]
+                for a in chunk:
+                    d = float(np.hypot(*(w.grip[:2] - target)))
+                    best = min(best, d)
+                    if first_close is None and a[3] > 0 and w.grip[2] < 0.15:
+                        first_close = d
+                    obs, *_ = env.step(np.clip(a, -1, 1).astype(np.float32))
+                    if w.held == idx:
+                        got = True
+                        break
+                if got:
+                    break
+        closest.append(best)
+        at_close.append(np.nan if first_close is None else first_close)
+        grasped.append(got)
+
+closest, at_close, grasped = np.array(closest), np.array(at_close), np.array(grasped)
+closed = ~np.isnan(at_close)
+print(
+    f"{args.task} ({args.episodes} episodes, execute {args.execute or 'all'}): "
+    f"grasped {grasped.mean() * 100:.0f} %; closest approach median {np.median(closest):.3f} "
+    f"(<0.025 {np.mean(closest < 0.025) * 100:.0f} %); closed low in {closed.mean() * 100:.0f} %, "
+    f"distance at that close median {np.median(at_close[closed]) if closed.any() else float('nan'):.3f} "
+    f"(<0.025 {np.mean(at_close[closed] < 0.025) * 100 if closed.any() else 0:.0f} %)"
+)
