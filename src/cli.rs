@@ -223,6 +223,7 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
             "history_length": c.hamlet.history_length,
             "moment_tokens": c.hamlet.moment_tokens,
             "action_horizon": c.action_head.action_horizon,
+            "inference_noise_scale": c.action_head.inference_noise_scale,
             "action_dim": c.embodiment.action_dim,
             "state_dim": c.embodiment.state_dim,
             "feature_dim": c.feature_dim(),
@@ -273,8 +274,11 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
         mem.mask.as_str()
     );
     println!(
-        "action head    DiT {} blocks × {} heads, {} Euler steps",
-        c.action_head.dit_layers, c.action_head.dit_heads, c.action_head.num_inference_steps
+        "action head    DiT {} blocks × {} heads, {} Euler steps, start noise × {}",
+        c.action_head.dit_layers,
+        c.action_head.dit_heads,
+        c.action_head.num_inference_steps,
+        c.action_head.inference_noise_scale
     );
     println!("parameters");
     for (k, v) in &params {

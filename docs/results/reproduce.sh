@@ -10,6 +10,10 @@
 #   APPROACH=150 (extra demonstrations per task of which only the first APPROACH_FRAMES=32
 #     frames are kept: the approach from the ready pose, where only the images tell where to go;
 #     0 = none)
+#   NOISY=0 NOISE=0.5 (extra demonstrations per task recorded with --action-noise NOISE: the
+#     expert's corrections of perturbed moves; 0 = none)
+#   MISS=0 MISS_RATE=0.5 (extra demonstrations per task with --action-noise NOISE and
+#     --miss-rate MISS_RATE: grasps missed on purpose and recovered from; 0 = none)
 #   SCENE_STEPS: vision pretraining (`hamlet train scene`: the backbone learns to make the
 #     simulator's scene vector linearly readable; 0 = none, the backbone stays at random init)
 #   FREEZE=backbone. (name prefixes frozen in base and multiframe: the pretrained backbone stays
@@ -38,6 +42,10 @@ LR=${LR:-1e-3}
 THREADS=${THREADS:-1}
 APPROACH=${APPROACH:-150}
 APPROACH_FRAMES=${APPROACH_FRAMES:-32}
+NOISY=${NOISY:-0}
+NOISE=${NOISE:-0.5}
+MISS=${MISS:-0}
+MISS_RATE=${MISS_RATE:-0.5}
 FREEZE=${FREEZE-backbone.}
 STATE_DROPOUT=${STATE_DROPOUT:-0.3}
 WORK=${WORK:-runs/history-tasks}
@@ -77,6 +85,26 @@ if [ "$APPROACH" -gt 0 ]; then
     if [ ! -f "$dir/meta/info.json" ]; then
       timed "record $task approach" "$PY" -m hamlet_sim.record --task "$task" --episodes "$APPROACH" \
         --first-frames "$APPROACH_FRAMES" --seed "$((SEED + 20000))" --out "$dir"
+    fi
+    DATA="$DATA,$dir"
+  done
+fi
+if [ "$NOISY" -gt 0 ]; then
+  for task in "${TASKS[@]}"; do
+    dir="$WORK/data/noisy-$task"
+    if [ ! -f "$dir/meta/info.json" ]; then
+      timed "record $task noisy" "$PY" -m hamlet_sim.record --task "$task" --episodes "$NOISY" \
+        --action-noise "$NOISE" --seed "$((SEED + 4000))" --out "$dir"
+    fi
+    DATA="$DATA,$dir"
+  done
+fi
+if [ "$MISS" -gt 0 ]; then
+  for task in "${TASKS[@]}"; do
+    dir="$WORK/data/miss-$task"
+    if [ ! -f "$dir/meta/info.json" ]; then
+      timed "record $task miss" "$PY" -m hamlet_sim.record --task "$task" --episodes "$MISS" \
+        --action-noise "$NOISE" --miss-rate "$MISS_RATE" --seed "$((SEED + 7000))" --out "$dir"
     fi
     DATA="$DATA,$dir"
   done

@@ -153,6 +153,15 @@ pub struct ActionHeadConfig {
     pub num_inference_steps: usize,
     /// Flow-matching time is discretised into this many buckets.
     pub num_timestep_buckets: usize,
+    /// Standard deviation of the start noise when serving (1 = the trained distribution; less
+    /// samples nearer its centre). A serving setting the checkpoint recommends; `hamlet serve
+    /// --noise-scale` overrides it. Absent in older configs: 1.
+    #[serde(default = "one")]
+    pub inference_noise_scale: f32,
+}
+
+fn one() -> f32 {
+    1.0
 }
 
 impl ActionHeadConfig {
@@ -261,6 +270,7 @@ impl PolicyConfig {
                 max_seq_len: 64,
                 num_inference_steps: 4,
                 num_timestep_buckets: 1000,
+                inference_noise_scale: 1.0,
             },
             embodiment: EmbodimentConfig {
                 cameras: vec![
@@ -377,6 +387,13 @@ impl PolicyConfig {
             a.num_inference_steps > 0,
             "action_head.num_inference_steps must be at least 1".into(),
         )?;
+        check(
+            a.inference_noise_scale.is_finite() && a.inference_noise_scale >= 0.0,
+            format!(
+                "action_head.inference_noise_scale {} must be a finite number >= 0",
+                a.inference_noise_scale
+            ),
+        )?;
         Ok(())
     }
 }
@@ -414,5 +431,22 @@ mod tests {
         let mut cfg = PolicyConfig::tiny();
         cfg.embodiment.state_dim = 99;
         assert!(cfg.validate().unwrap_err().contains("embodiment.state_dim"));
+        let mut cfg = PolicyConfig::tiny();
+        cfg.action_head.inference_noise_scale = -1.0;
+        assert!(cfg
+            .validate()
+            .unwrap_err()
+            .contains("action_head.inference_noise_scale -1"));
+    }
+
+    #[test]
+    fn a_config_without_inference_noise_scale_reads_as_one() {
+        let mut json = serde_json::to_value(PolicyConfig::tiny()).unwrap();
+        json["action_head"]
+            .as_object_mut()
+            .unwrap()
+            .remove("inference_noise_scale");
+        let cfg: PolicyConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(cfg.action_head.inference_noise_scale, 1.0);
     }
 }

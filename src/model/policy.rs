@@ -70,6 +70,11 @@ pub enum PolicyError {
     BatchMismatch { inputs: usize, memories: usize },
 }
 
+/// A start-noise scale that is negative or not finite.
+#[derive(Debug, thiserror::Error)]
+#[error("noise scale must be a finite number >= 0, got {0}")]
+pub struct InvalidNoiseScale(pub f32);
+
 /// Stable 64-bit seed for the flow-matching noise of (episode, step): FNV-1a over the id and
 /// the step's little-endian bytes. Stable across Rust versions and platforms, unlike std's hasher.
 pub fn noise_seed(episode_id: &str, step: u64) -> u64 {
@@ -95,6 +100,8 @@ pub struct Policy {
     memory: Option<MemoryModule>,
     action_head: ActionHead,
     parameter_bytes: usize,
+    /// Standard deviation of the flow-matching start noise (1 = the trained distribution).
+    noise_scale: f32,
 }
 
 impl Policy {
@@ -127,14 +134,33 @@ impl Policy {
             .map(|(_, t)| t.elem_count() * t.dtype().size_in_bytes())
             .sum();
         Ok(Policy {
-            config,
             tokenizer: ckpt.tokenizer.clone(),
             stats: ckpt.stats.clone(),
             backbone,
             memory,
             action_head,
             parameter_bytes,
+            noise_scale: config.action_head.inference_noise_scale,
+            config,
         })
+    }
+
+    /// Scales the start noise of the flow-matching integration: 1 samples the learned action
+    /// distribution, smaller values sample nearer its centre (0: the same chunk for every noise
+    /// seed). Lower-temperature sampling is a common trade of diversity for precision in
+    /// behaviour cloning; it changes nothing in training. Errors on a negative or non-finite
+    /// value.
+    pub fn set_noise_scale(&mut self, scale: f32) -> Result<(), InvalidNoiseScale> {
+        if !scale.is_finite() || scale < 0.0 {
+            return Err(InvalidNoiseScale(scale));
+        }
+        self.noise_scale = scale;
+        Ok(())
+    }
+
+    /// The start-noise scale (see [`Policy::set_noise_scale`]).
+    pub fn noise_scale(&self) -> f32 {
+        self.noise_scale
     }
 
     /// Loads a checkpoint directory.
@@ -286,6 +312,7 @@ impl Policy {
             input.noise_seed,
             cfg.action_head.action_horizon,
             cfg.embodiment.action_dim,
+            self.noise_scale,
         )?;
         Ok(Prepared {
             images,
@@ -400,12 +427,20 @@ struct Prepared {
     noise: Tensor,
 }
 
-/// Standard-normal noise [k, A] from a seed: the same (episode, step) always gets the same
-/// noise, whatever else is in the batch.
-fn seeded_noise(seed: u64, horizon: usize, width: usize) -> candle_core::Result<Tensor> {
+/// Normal noise [k, A] with standard deviation `scale` from a seed: the same (episode, step)
+/// always gets the same noise, whatever else is in the batch.
+fn seeded_noise(
+    seed: u64,
+    horizon: usize,
+    width: usize,
+    scale: f32,
+) -> candle_core::Result<Tensor> {
     let mut rng = StdRng::seed_from_u64(seed);
     let values: Vec<f32> = (0..horizon * width)
-        .map(|_| StandardNormal.sample(&mut rng))
+        .map(|_| {
+            let z: f32 = StandardNormal.sample(&mut rng);
+            scale * z
+        })
         .collect();
     Tensor::from_vec(values, (horizon, width), &Device::Cpu)
 }
@@ -578,6 +613,40 @@ mod tests {
         assert_eq!(run(11), run(11));
         assert!(max_diff(&run(11), &run(12)) > 1e-6);
         assert_eq!(run(11).len(), 16 * 4);
+    }
+
+    #[test]
+    fn noise_scale_zero_gives_one_chunk_for_every_seed() {
+        let mut p = policy(MemoryMode::SingleFrame);
+        let run = |p: &Policy, seed: u64| {
+            let mut inp = input(p, 2, SWAP);
+            inp.noise_seed = seed;
+            p.step(&[inp], std::slice::from_mut(&mut p.new_memory()))
+                .unwrap()
+                .remove(0)
+                .actions
+        };
+        let sampled = run(&p, 11);
+        p.set_noise_scale(0.0).unwrap();
+        assert_eq!(run(&p, 11), run(&p, 12));
+        assert!(max_diff(&run(&p, 11), &sampled) > 1e-6);
+        p.set_noise_scale(0.5).unwrap();
+        assert!(max_diff(&run(&p, 11), &run(&p, 12)) > 1e-6);
+        for bad in [-0.1, f32::NAN, f32::INFINITY] {
+            let err = p.set_noise_scale(bad).unwrap_err().to_string();
+            assert!(err.contains("noise scale"), "{err}");
+        }
+        assert_eq!(p.noise_scale(), 0.5); // a refused value changes nothing
+                                          // the checkpoint's recommendation is the default
+        let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap();
+        assert_eq!(
+            Policy::from_checkpoint(&ckpt, None).unwrap().noise_scale(),
+            1.0
+        );
+        ckpt.config.action_head.inference_noise_scale = 0.0;
+        let q = Policy::from_checkpoint(&ckpt, None).unwrap();
+        assert_eq!(q.noise_scale(), 0.0);
+        assert_eq!(run(&q, 11), run(&q, 12));
     }
 
     #[test]

@@ -96,6 +96,11 @@ pub struct ServeArgs {
     /// --episode-ttl).
     #[arg(long, env = "HAMLET_SHUTDOWN_GRACE", default_value = "10s", value_parser = parse_duration)]
     pub shutdown_grace: Duration,
+    /// Standard deviation of the flow-matching start noise: 1 samples the action distribution
+    /// the model learned; smaller values sample nearer its centre (0: deterministic chunks).
+    /// Default: the checkpoint's `action_head.inference_noise_scale` (1 if it has none).
+    #[arg(long, env = "HAMLET_NOISE_SCALE")]
+    pub noise_scale: Option<f32>,
 }
 
 /// What [`run_server`] needs besides the model and the listeners.
@@ -140,7 +145,7 @@ impl ServeArgs {
 /// Loads the policy, binds both addresses and serves until SIGTERM/SIGINT.
 pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let (checkpoint, mode) = (args.checkpoint.clone(), args.memory_mode);
-    let policy = tokio::task::spawn_blocking(move || match &checkpoint {
+    let mut policy = tokio::task::spawn_blocking(move || match &checkpoint {
         Some(dir) => Policy::load(dir, mode)
             .map_err(|e| anyhow::anyhow!("loading checkpoint {}: {e}", dir.display())),
         None => {
@@ -149,6 +154,11 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     })
     .await
     .context("model loading thread")??;
+    if let Some(scale) = args.noise_scale {
+        policy
+            .set_noise_scale(scale)
+            .map_err(|e| anyhow::anyhow!("--noise-scale: {e}"))?;
+    }
     let listener = TcpListener::bind(args.listen)
         .await
         .with_context(|| format!("binding --listen {}", args.listen))?;
@@ -161,6 +171,7 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         model = %policy.config().model_name,
         memory_mode = %policy.memory_mode(),
         history_length = policy.history_length(),
+        noise_scale = policy.noise_scale(),
         "serving"
     );
     run_server(
@@ -360,6 +371,7 @@ mod tests {
         assert_eq!(a.metrics_listen.to_string(), "0.0.0.0:9464");
         assert!(a.checkpoint.is_none() && a.memory_mode.is_none());
         assert_eq!(a.episode_ttl, Duration::from_secs(300));
+        assert_eq!(a.noise_scale, None); // the checkpoint's
         let o = a.options();
         assert_eq!(o.store.max_episodes, 1024);
         assert_eq!(o.engine.queue_depth, 64);
@@ -374,5 +386,23 @@ mod tests {
         assert_eq!(cli.serve.memory_mode, Some(MemoryMode::SingleFrame));
         assert_eq!(cli.serve.episode_ttl, Duration::from_secs(120));
         assert!(Cli::try_parse_from(["hamlet", "--memory-mode", "bogus"]).is_err());
+    }
+
+    #[tokio::test]
+    async fn a_bad_noise_scale_is_refused_before_serving() {
+        let cli = Cli::try_parse_from([
+            "hamlet",
+            "--noise-scale=-0.5",
+            "--listen",
+            "127.0.0.1:0",
+            "--metrics-listen",
+            "127.0.0.1:0",
+        ])
+        .unwrap();
+        let err = serve(cli.serve).await.unwrap_err().to_string();
+        assert!(
+            err.contains("--noise-scale") && err.contains("-0.5"),
+            "{err}"
+        );
     }
 }
