@@ -74,6 +74,7 @@ def main() -> None:
     if times:
         lines += ["", "Wall time per stage:", "", "| stage | seconds |", "|---|---|"]
         lines += [f"| {t['stage']} | {t['seconds']} |" for t in times]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     args.out.with_suffix(".json").write_text(json.dumps({"runs": rows, "wall_time": times}, indent=2) + "\n")
     print("\n".join(lines))

@@ -22,6 +22,7 @@
 #   STATE_DROPOUT=0.3 (--state-dropout of the flow-matching stages: base, hamlet, multiframe)
 #   WORK=runs/history-tasks
 #   OUT=docs/results/history-tasks (where the .md/.json go; point it elsewhere for a smoke run)
+#   HAMLET_BIN (a built hamlet binary to use instead of building target/release/hamlet)
 # JOBS=2 runs independent stages (and evaluations) two at a time, each on THREADS threads:
 # after base, the two HAMLET runs (w/o TCL, then TCL + HAMLET) beside the multi-frame baseline.
 # An interrupted run continues where it stopped (every stage resumes from its checkpoint).
@@ -58,8 +59,12 @@ if [ ! -x "$PY" ]; then
 fi
 # Always (re)install: the simulator and clients are the checkout's, not an older copy's.
 "$PY" -m pip install --quiet ./clients/python
-cargo build --release --locked --bin hamlet
-HAMLET=target/release/hamlet
+if [ -n "${HAMLET_BIN:-}" ]; then
+  HAMLET=$HAMLET_BIN  # an already built binary (the test suite's smoke run uses its debug build)
+else
+  cargo build --release --locked --bin hamlet
+  HAMLET=target/release/hamlet
+fi
 mkdir -p "$WORK"
 TIMES="$WORK/times.tsv"
 : > "$TIMES"
