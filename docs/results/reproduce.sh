@@ -77,43 +77,26 @@ timed() {  # timed NAME command...: runs it and appends "NAME<TAB>seconds" to $T
 }
 
 DATA=""
-for task in "${TASKS[@]}"; do
-  dir="$WORK/data/$task"
-  if [ ! -f "$dir/meta/info.json" ]; then
-    timed "record $task" "$PY" -m hamlet_sim.record --task "$task" --episodes "$EPISODES" --seed "$((SEED + 1000))" --out "$dir"
-  fi
-  DATA="${DATA:+$DATA,}$dir"
-done
-if [ "$APPROACH" -gt 0 ]; then
+# record_sets KIND EPISODES SEED [record flags…]: one dataset per task under $WORK/data/KIND-TASK
+# (KIND "" = the main demonstrations, $WORK/data/TASK), recorded unless already there, added to
+# $DATA; nothing when EPISODES is 0.
+record_sets() {
+  local kind=$1 episodes=$2 seed=$3; shift 3
+  [ "$episodes" -gt 0 ] || return 0
+  local task dir
   for task in "${TASKS[@]}"; do
-    dir="$WORK/data/approach-$task"
+    dir="$WORK/data/${kind:+$kind-}$task"
     if [ ! -f "$dir/meta/info.json" ]; then
-      timed "record $task approach" "$PY" -m hamlet_sim.record --task "$task" --episodes "$APPROACH" \
-        --first-frames "$APPROACH_FRAMES" --seed "$((SEED + 20000))" --out "$dir"
+      timed "record $task${kind:+ $kind}" "$PY" -m hamlet_sim.record --task "$task" --episodes "$episodes" \
+        --seed "$seed" --out "$dir" "$@"
     fi
-    DATA="$DATA,$dir"
+    DATA="${DATA:+$DATA,}$dir"
   done
-fi
-if [ "$NOISY" -gt 0 ]; then
-  for task in "${TASKS[@]}"; do
-    dir="$WORK/data/noisy-$task"
-    if [ ! -f "$dir/meta/info.json" ]; then
-      timed "record $task noisy" "$PY" -m hamlet_sim.record --task "$task" --episodes "$NOISY" \
-        --action-noise "$NOISE" --seed "$((SEED + 4000))" --out "$dir"
-    fi
-    DATA="$DATA,$dir"
-  done
-fi
-if [ "$MISS" -gt 0 ]; then
-  for task in "${TASKS[@]}"; do
-    dir="$WORK/data/miss-$task"
-    if [ ! -f "$dir/meta/info.json" ]; then
-      timed "record $task miss" "$PY" -m hamlet_sim.record --task "$task" --episodes "$MISS" \
-        --action-noise "$NOISE" --miss-rate "$MISS_RATE" --seed "$((SEED + 7000))" --out "$dir"
-    fi
-    DATA="$DATA,$dir"
-  done
-fi
+}
+record_sets "" "$EPISODES" "$((SEED + 1000))"
+record_sets approach "$APPROACH" "$((SEED + 20000))" --first-frames "$APPROACH_FRAMES"
+record_sets noisy "$NOISY" "$((SEED + 4000))" --action-noise "$NOISE"
+record_sets miss "$MISS" "$((SEED + 7000))" --action-noise "$NOISE" --miss-rate "$MISS_RATE"
 FREEZE_ARGS=()
 if [ -n "$FREEZE" ]; then FREEZE_ARGS=(--freeze "$FREEZE"); fi
 DROPOUT_ARGS=(--state-dropout "$STATE_DROPOUT")
