@@ -164,6 +164,11 @@ fn one() -> f32 {
     1.0
 }
 
+/// Whether `scale` can be a start-noise scale (`inference_noise_scale`, `--noise-scale`).
+pub fn is_valid_noise_scale(scale: f32) -> bool {
+    scale.is_finite() && scale >= 0.0
+}
+
 impl ActionHeadConfig {
     pub fn dit_inner_dim(&self) -> usize {
         self.dit_heads * self.dit_head_dim
@@ -388,7 +393,7 @@ impl PolicyConfig {
             "action_head.num_inference_steps must be at least 1".into(),
         )?;
         check(
-            a.inference_noise_scale.is_finite() && a.inference_noise_scale >= 0.0,
+            is_valid_noise_scale(a.inference_noise_scale),
             format!(
                 "action_head.inference_noise_scale {} must be a finite number >= 0",
                 a.inference_noise_scale

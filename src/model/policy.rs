@@ -100,8 +100,6 @@ pub struct Policy {
     memory: Option<MemoryModule>,
     action_head: ActionHead,
     parameter_bytes: usize,
-    /// Standard deviation of the flow-matching start noise (1 = the trained distribution).
-    noise_scale: f32,
 }
 
 impl Policy {
@@ -140,7 +138,6 @@ impl Policy {
             memory,
             action_head,
             parameter_bytes,
-            noise_scale: config.action_head.inference_noise_scale,
             config,
         })
     }
@@ -150,17 +147,18 @@ impl Policy {
     /// seed). Lower-temperature sampling is a common trade of diversity for precision in
     /// behaviour cloning; it changes nothing in training. Errors on a negative or non-finite
     /// value.
+    /// Starts as the checkpoint's `action_head.inference_noise_scale`.
     pub fn set_noise_scale(&mut self, scale: f32) -> Result<(), InvalidNoiseScale> {
-        if !scale.is_finite() || scale < 0.0 {
+        if !crate::model::config::is_valid_noise_scale(scale) {
             return Err(InvalidNoiseScale(scale));
         }
-        self.noise_scale = scale;
+        self.config.action_head.inference_noise_scale = scale;
         Ok(())
     }
 
     /// The start-noise scale (see [`Policy::set_noise_scale`]).
     pub fn noise_scale(&self) -> f32 {
-        self.noise_scale
+        self.config.action_head.inference_noise_scale
     }
 
     /// Loads a checkpoint directory.
@@ -312,7 +310,7 @@ impl Policy {
             input.noise_seed,
             cfg.action_head.action_horizon,
             cfg.embodiment.action_dim,
-            self.noise_scale,
+            cfg.action_head.inference_noise_scale,
         )?;
         Ok(Prepared {
             images,
@@ -637,7 +635,8 @@ mod tests {
             assert!(err.contains("noise scale"), "{err}");
         }
         assert_eq!(p.noise_scale(), 0.5); // a refused value changes nothing
-                                          // the checkpoint's recommendation is the default
+
+        // the checkpoint's recommendation is the default
         let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap();
         assert_eq!(
             Policy::from_checkpoint(&ckpt, None).unwrap().noise_scale(),

@@ -100,14 +100,14 @@ class ScriptedExpert:
         """Index of the operation being executed (for tests and debugging)."""
         return self._k
 
-    def grasp_descent(self) -> tuple[int, np.ndarray, float, float] | None:
-        """``(object, grasp pose, xy speed, z speed)`` while the current operation is the descent
-        to a grasp (a move followed by a close), else None. Call after the action of the step;
-        the recorder uses it to stage deliberate misses (``--miss-rate``)."""
+    def grasp_descent(self) -> tuple[np.ndarray, float, float] | None:
+        """``(grasp pose, xy speed, z speed)`` while the current operation is the descent to a
+        grasp (a move followed by a close), else None. Call after the action of the step; the
+        recorder uses it to stage deliberate misses (``--miss-rate``)."""
         if self._episode != self.env.episode_id or not self._grasp_descent(self._k):
             return None
-        op = self._ops[self._k]
-        return int(self._ops[self._k + 1][1]), op[1].copy(), op[2], op[3]
+        _, pose, sxy, sz = self._ops[self._k]
+        return pose.copy(), sxy, sz
 
     # ---------------------------------------------------------------- primitives
     def _grasp_descent(self, k: int) -> bool:

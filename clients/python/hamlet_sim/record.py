@@ -189,7 +189,7 @@ def rollout_expert(
         if descent is not None and expert.phase not in decided:
             decided.add(expert.phase)
             if miss_rng.random() < miss_rate:
-                _, pose, sxy, sz = descent
+                pose, sxy, sz = descent
                 angle = miss_rng.uniform(0.0, 2.0 * np.pi)
                 radius = miss_rng.uniform(*MISS_RADIUS)
                 miss_target = snap(pose + radius * np.array([np.cos(angle), np.sin(angle), 0.0]))
