@@ -9,6 +9,13 @@ privileged — and plans the whole episode at its first call as a list of primit
 * ``close`` until the intended object is grasped, ``open`` until the fingers are fully open;
 * ``wait`` a random 0–2 steps after a grasp or a release.
 
+With ``place_jitter`` > 0 a cube is put down anywhere within that distance (per axis) of the
+pad's center instead of on it, and later transfers pick it up from where it was put. The env
+always starts a cube on its pad's center, so without jitter every demonstrated grasp is at a
+pad's center and a policy can learn to aim at the pad instead of the cube; it then misses a cube
+it put down off-center itself. Cup placements (cover, stack) are never jittered: they need the
+cup centered on what it covers.
+
 Every pick and place goes through the *hover pose* above the object or the pad (``HOVER_Z``),
 descending and retreating vertically; transits between hover poses go through a random lateral
 waypoint (the approach offset) with a random height bump. Hover poses are therefore fixed points
@@ -38,6 +45,9 @@ SPEED_RANGE = (0.55, 1.0)
 WAYPOINT_OFFSET = 0.06  # max lateral offset of the transit waypoint (table units)
 WAYPOINT_BUMP = 0.08  # max extra height of the transit waypoint
 MAX_WAIT = 2
+#: largest place jitter accepted: a jittered cube must still rest on the pad
+#: (world.SITE_HALF = 0.085 is the pad's half width)
+MAX_PLACE_JITTER = 0.06
 
 
 class ScriptedExpert:
@@ -45,10 +55,15 @@ class ScriptedExpert:
 
     Args:
         env: a hamlet_sim env (wrapped or not).
-        seed: seeds the expert's own randomization (speeds, waypoints, waits).
+        seed: seeds the expert's own randomization (speeds, waypoints, waits, place jitter).
+        place_jitter: max offset (per axis, table units) of a cube's place from the pad's
+            center; 0 (the default) places on the center.
     """
 
-    def __init__(self, env: gym.Env, seed: int | None = None) -> None:
+    def __init__(self, env: gym.Env, seed: int | None = None, place_jitter: float = 0.0) -> None:
+        if not 0.0 <= place_jitter <= MAX_PLACE_JITTER:
+            raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on the pad), got {place_jitter}")
+        self.place_jitter = float(place_jitter)
         # the unwrapped TabletopEnv (typed loosely: the expert only reads its public state)
         self.env: Any = env.unwrapped
         # a stream of its own: the env's np_random is seeded from the same integer
@@ -152,6 +167,13 @@ class ScriptedExpert:
         self._go(dst[0], dst[1], HOVER_Z)
         self._at = dst
 
+    def _on_pad(self, pad: tuple[float, float]) -> tuple[float, float]:
+        """Where a cube is put down on ``pad``: its center, or a jittered point near it."""
+        if self.place_jitter == 0.0:
+            return pad
+        p = snap(np.asarray(pad) + self.rng.uniform(-self.place_jitter, self.place_jitter, 2))
+        return float(p[0]), float(p[1])
+
     # ---------------------------------------------------------------- plans
     def _plan(self) -> None:
         env = self.env
@@ -163,8 +185,11 @@ class ScriptedExpert:
         name = env.task_name
         if name in ("PickPlaceTwice", "PickPlaceThrice"):
             sides = [lay["start"], "right" if lay["start"] == "left" else "left"]
+            at = lay[lay["start"]]
             for k in range(env.n_transfers):
-                self._transfer(0, "cube", lay[sides[k % 2]], lay[sides[(k + 1) % 2]], 0.0)
+                to = self._on_pad(lay[sides[(k + 1) % 2]])
+                self._transfer(0, "cube", at, to, 0.0)
+                at = to
             self._go(*READY_POSE)
         elif name == "CoverAndStack":
             near, other = env.progress["nearest"], env.progress["other"]
@@ -173,9 +198,10 @@ class ScriptedExpert:
             self._transfer(other, "cup", lay["cups"][other - 1], cube, CUP_NEST)
         elif name == "SwapCubes":
             blue, green = lay["blue"], ("right" if lay["blue"] == "left" else "left")
-            self._transfer(0, "cube", lay[blue], lay["aux"], 0.0)
-            self._transfer(1, "cube", lay[green], lay[blue], 0.0)
-            self._transfer(0, "cube", lay["aux"], lay[green], 0.0)
+            blue_at = self._on_pad(lay["aux"])
+            self._transfer(0, "cube", lay[blue], blue_at, 0.0)
+            self._transfer(1, "cube", lay[green], self._on_pad(lay[blue]), 0.0)
+            self._transfer(0, "cube", blue_at, self._on_pad(lay[green]), 0.0)
         else:
             raise ValueError(f"no expert for task {name!r}")
 
@@ -196,10 +222,11 @@ def move_action(grip: np.ndarray, target: np.ndarray, sxy: float, sz: float, gri
     return np.array([s[0] / MAX_XY_SPEED, s[1] / MAX_XY_SPEED, s[2] / MAX_Z_SPEED, grip_cmd], dtype=np.float32)
 
 
-def make_expert(env: gym.Env, seed: int | None = None) -> ScriptedExpert:
+def make_expert(env: gym.Env, seed: int | None = None, place_jitter: float = 0.0) -> ScriptedExpert:
     """A scripted expert for ``env``: a callable ``expert(obs) -> action`` (float32 ``(4,)``).
 
     The expert follows the env across resets (it re-plans at the first call of each episode);
-    ``seed`` makes its randomization (speeds, approach waypoints, waits) reproducible.
+    ``seed`` makes its randomization (speeds, approach waypoints, waits, place jitter)
+    reproducible. ``place_jitter``: see :class:`ScriptedExpert`.
     """
-    return ScriptedExpert(env, seed=seed)
+    return ScriptedExpert(env, seed=seed, place_jitter=place_jitter)

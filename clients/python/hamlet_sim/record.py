@@ -41,7 +41,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from . import ACTION_NAMES, FPS, INSTRUCTIONS, SCENE_NAMES, STATE_NAMES, TASKS, make, make_expert, task_name
-from .expert import move_action
+from .expert import MAX_PLACE_JITTER, move_action
 from .world import GRASP_TOL, IMAGE_SIZE, snap
 
 CAMERAS = ("table", "wrist")
@@ -151,7 +151,7 @@ def _merge_stats(parts: list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
 
 
 def rollout_expert(
-    env: Any, seed: int, action_noise: float = 0.0, miss_rate: float = 0.0
+    env: Any, seed: int, action_noise: float = 0.0, miss_rate: float = 0.0, place_jitter: float = 0.0
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -169,9 +169,12 @@ def rollout_expert(
     expert takes over again from where the fingers are. The recorded actions stay the expert's
     own throughout: towards the object while the detour heads elsewhere, and, once the fingers
     have closed on nothing, open and go to the object (the state a policy that missed is in).
+
+    ``place_jitter`` > 0: the expert puts cubes down off the pads' centers (see
+    :class:`hamlet_sim.expert.ScriptedExpert`), so later grasps are not at a pad's center.
     """
     obs, info = env.reset(seed=seed)
-    expert = make_expert(env, seed=seed)
+    expert = make_expert(env, seed=seed, place_jitter=place_jitter)
     noise_rng = np.random.default_rng([int(seed), 0xDA27])
     miss_rng = np.random.default_rng([int(seed), 0x3155])
     observations, actions, scenes = [], [], []
@@ -227,6 +230,7 @@ def record(
     first_frames: int | None = None,
     action_noise: float = 0.0,
     miss_rate: float = 0.0,
+    place_jitter: float = 0.0,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -237,7 +241,7 @@ def record(
     pose to the first object, where the state is the same in every episode and only the images
     tell where to go); used to oversample that phase in training.
 
-    ``action_noise`` and ``miss_rate``: see :func:`rollout_expert`.
+    ``action_noise``, ``miss_rate`` and ``place_jitter``: see :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
@@ -245,6 +249,8 @@ def record(
         raise ValueError(f"action_noise must be in [0, 1], got {action_noise}")
     if not 0.0 <= miss_rate <= 1.0:
         raise ValueError(f"miss_rate must be in [0, 1], got {miss_rate}")
+    if not 0.0 <= place_jitter <= MAX_PLACE_JITTER:
+        raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on its pad), got {place_jitter}")
     name = task_name(task)
     root = Path(out)
     if root.exists() and any(root.iterdir()):
@@ -270,7 +276,7 @@ def record(
                 f"the expert failed on {failed} of {attempt - seed} seeds from {seed}; giving up"
                 + (f" (is --action-noise {action_noise} too large?)" if action_noise > 0 else "")
             )
-        observations, actions, info, scenes = rollout_expert(env, attempt, action_noise, miss_rate)
+        observations, actions, info, scenes = rollout_expert(env, attempt, action_noise, miss_rate, place_jitter)
         attempt += 1
         if not info["success"]:
             tqdm.write(f"warning: expert failed on seed {attempt - 1}; skipped")
@@ -382,6 +388,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="the share of grasps the expert deliberately misses and then recovers from (the "
         "recorded actions are the recovery, never the miss; default 0: none)",
     )
+    p.add_argument(
+        "--place-jitter",
+        type=float,
+        default=0.0,
+        metavar="R",
+        help=f"put cubes down up to R (per axis, at most {MAX_PLACE_JITTER}) off the pads' centers, so "
+        "later grasps are not at a pad's center (default 0: on the center)",
+    )
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error("--episodes must be at least 1")
@@ -391,6 +405,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--action-noise must be in [0, 1]")
     if not 0.0 <= args.miss_rate <= 1.0:
         p.error("--miss-rate must be in [0, 1]")
+    if not 0.0 <= args.place_jitter <= MAX_PLACE_JITTER:
+        p.error(f"--place-jitter must be in [0, {MAX_PLACE_JITTER}]")
     try:
         info = record(
             args.task,
@@ -402,6 +418,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             first_frames=args.first_frames,
             action_noise=args.action_noise,
             miss_rate=args.miss_rate,
+            place_jitter=args.place_jitter,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -220,6 +220,9 @@ def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureF
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--miss-rate", "1.5"])
     assert "--miss-rate must be in [0, 1]" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--place-jitter", "0.2"])
+    assert "--place-jitter must be in [0, 0.06]" in capsys.readouterr().err
 
 
 def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -229,7 +232,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0, miss_rate=0.0):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 

@@ -276,3 +276,42 @@ def test_scene_state_names_objects_and_sites() -> None:
     d1, d2 = (math.dist(cube, s[3:5]), math.dist(cube, s[6:8]))
     assert d1 < d2
     np.testing.assert_array_equal(s[9:], 0.0)  # no sites
+
+
+@pytest.mark.parametrize("name", ["PickPlaceTwice", "SwapCubes"])
+def test_place_jitter_puts_cubes_off_center_and_picks_them_up_there(name: str) -> None:
+    """With place_jitter the expert puts every cube down within the jitter of its pad's center
+    (not on it), the cube still rests on the pad, the next grasp of that cube is where it lies,
+    and the episode succeeds. Without jitter every place is exactly on a pad's center."""
+    from hamlet_sim.expert import MAX_PLACE_JITTER
+
+    for jitter in (0.0, 0.05):
+        env = make(name)
+        env.reset(seed=3)
+        u = env.unwrapped
+        w = u.world
+        expert = make_expert(env, seed=3, place_jitter=jitter)
+        offsets, grasp_errors = [], []
+        info: dict = {}
+        done = False
+        while not done:
+            held = w.held
+            lying = [o.xy.copy() for o in w.objects]
+            _, _, term, trunc, info = env.step(expert())
+            done = term or trunc
+            if held is not None and w.held is None:  # a release: where did the cube land?
+                pad = min(u.world.sites, key=lambda st: float(np.hypot(*(st.xy - w.objects[held].xy))))
+                offsets.append(w.objects[held].xy - pad.xy)
+                assert u.world.in_site(held, pad.name)
+            if held is None and w.held is not None:  # a grasp: were the fingers over where it lay?
+                grasp_errors.append(float(np.hypot(*(lying[w.held] - w.grip[:2]))))
+        assert info["success"]
+        offsets = np.abs(np.array(offsets))
+        assert len(offsets) >= 2
+        if jitter == 0.0:
+            assert offsets.max() == 0.0
+        else:
+            assert offsets.max() <= jitter + GRID and (offsets > 2 * GRID).any()
+        assert len(grasp_errors) >= 2 and max(grasp_errors) <= 1e-9  # picked up where it was put
+    with pytest.raises(ValueError, match="place_jitter must be in"):
+        make_expert(make(name), place_jitter=MAX_PLACE_JITTER + 0.01)
