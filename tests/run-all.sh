@@ -26,14 +26,14 @@ HAMLET_LIVE=1 HAMLET_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/hamlet" python 
 
 echo "== docs/results/reproduce.sh smoke run (tiny settings, the debug binary: every stage, every evaluation, the table)"
 SMOKE=$(mktemp -d)
-if ! env HAMLET_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/hamlet" EPISODES=2 APPROACH=0 NOISY=1 MISS=1 \
+if ! env HAMLET_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/hamlet" EPISODES=2 APPROACH=0 NOISY=1 MISS=1 PLACE_JITTER=0.05 HISTORY=6 \
     SCENE_STEPS=3 BASE_STEPS=3 STAGE_STEPS=3 TCL_STEPS=3 TRIALS=1 WORK="$SMOKE" OUT="$SMOKE/out/history-tasks" \
     bash docs/results/reproduce.sh > "$SMOKE/log" 2>&1; then
   tail -40 "$SMOKE/log"
   echo "reproduce.sh smoke run failed (log above)"
   exit 1
 fi
-for run in "GR00T N1.5 (single frame)" "Multi-frame (T=4)" "HAMLET w/o TCL" "HAMLET"; do
+for run in "GR00T N1.5 (single frame)" "Multi-frame (T=4)" "HAMLET w/o TCL (T=6)" "HAMLET (T=6)"; do
   grep -qF "| $run |" "$SMOKE/out/history-tasks.md" || { echo "history-tasks.md lacks the row $run"; exit 1; }
 done
 rm -rf "$SMOKE"

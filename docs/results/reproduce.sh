@@ -14,6 +14,12 @@
 #     expert's corrections of perturbed moves; 0 = none)
 #   MISS=0 MISS_RATE=0.5 (extra demonstrations per task with --action-noise NOISE and
 #     --miss-rate MISS_RATE: grasps missed on purpose and recovered from; 0 = none)
+#   PLACE_JITTER=0 (--place-jitter of the NOISY and MISS sets: cubes put down up to this far
+#     off the pads' centres, so later grasps are not at a centre; 0 = on the centre)
+#   HISTORY=4 (T of the two HAMLET stages; the multi-frame baseline keeps the base's T = 4.
+#     Pick-and-Place Twice needs T >= 6 here, see docs/results/README.md, session 6)
+#   NOISE_SCALE=0 (`hamlet serve --noise-scale` of the evaluations: 0 = one deterministic
+#     chunk per observation, the built-in model's setting)
 #   SCENE_STEPS: vision pretraining (`hamlet train scene`: the backbone learns to make the
 #     simulator's scene vector linearly readable; 0 = none, the backbone stays at random init)
 #   FREEZE=backbone. (name prefixes frozen in base and multiframe: the pretrained backbone stays
@@ -47,6 +53,9 @@ NOISY=${NOISY:-0}
 NOISE=${NOISE:-0.5}
 MISS=${MISS:-0}
 MISS_RATE=${MISS_RATE:-0.5}
+PLACE_JITTER=${PLACE_JITTER:-0}
+HISTORY=${HISTORY:-4}
+NOISE_SCALE=${NOISE_SCALE:-0}
 FREEZE=${FREEZE-backbone.}
 STATE_DROPOUT=${STATE_DROPOUT:-0.3}
 WORK=${WORK:-runs/history-tasks}
@@ -95,8 +104,8 @@ record_sets() {
 }
 record_sets "" "$EPISODES" "$((SEED + 1000))"
 record_sets approach "$APPROACH" "$((SEED + 20000))" --first-frames "$APPROACH_FRAMES"
-record_sets noisy "$NOISY" "$((SEED + 4000))" --action-noise "$NOISE"
-record_sets miss "$MISS" "$((SEED + 7000))" --action-noise "$NOISE" --miss-rate "$MISS_RATE"
+record_sets noisy "$NOISY" "$((SEED + 4000))" --action-noise "$NOISE" --place-jitter "$PLACE_JITTER"
+record_sets miss "$MISS" "$((SEED + 7000))" --action-noise "$NOISE" --miss-rate "$MISS_RATE" --place-jitter "$PLACE_JITTER"
 FREEZE_ARGS=()
 if [ -n "$FREEZE" ]; then FREEZE_ARGS=(--freeze "$FREEZE"); fi
 DROPOUT_ARGS=(--state-dropout "$STATE_DROPOUT")
@@ -128,10 +137,10 @@ if [ "$SCENE_STEPS" -gt 0 ]; then
   BASE_INIT=(--init "$WORK/scene")
 fi
 train base "$WORK/base" "$BASE_STEPS" "${BASE_INIT[@]}" "${FREEZE_ARGS[@]}" "${DROPOUT_ARGS[@]}"
-no_tcl() { train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base" "${DROPOUT_ARGS[@]}"; }
+no_tcl() { train hamlet "$WORK/hamlet-no-tcl" "$STAGE_STEPS" --init "$WORK/base" --history "$HISTORY" "${DROPOUT_ARGS[@]}"; }
 with_tcl() {
   train tcl "$WORK/tcl" "$TCL_STEPS" --init "$WORK/base"
-  train hamlet "$WORK/hamlet" "$STAGE_STEPS" --init "$WORK/tcl" "${DROPOUT_ARGS[@]}"
+  train hamlet "$WORK/hamlet" "$STAGE_STEPS" --init "$WORK/tcl" --history "$HISTORY" "${DROPOUT_ARGS[@]}"
 }
 hamlet_runs() { no_tcl && with_tcl; }
 multiframe() { train multiframe "$WORK/multiframe" "$MULTIFRAME_STEPS" --init "$WORK/base" "${FREEZE_ARGS[@]}" "${DROPOUT_ARGS[@]}"; }
@@ -139,7 +148,7 @@ pair hamlet_runs multiframe  # the multi-frame stage alone is about as long as b
 
 evaluate() {  # evaluate NAME CHECKPOINT PORT: serve it on PORT (metrics PORT+1000), run every task, stop it
   local name=$1 ckpt=$2 port=$3
-  RAYON_NUM_THREADS="$THREADS" "$HAMLET" serve --checkpoint "$ckpt" --listen "127.0.0.1:$port" --metrics-listen "127.0.0.1:$((port + 1000))" \
+  RAYON_NUM_THREADS="$THREADS" "$HAMLET" serve --checkpoint "$ckpt" --noise-scale "$NOISE_SCALE" --listen "127.0.0.1:$port" --metrics-listen "127.0.0.1:$((port + 1000))" \
     > "$WORK/serve-$name.log" 2>&1 &
   local pid=$!
   timed "eval $name" "$PY" -m hamlet_client.eval --server "127.0.0.1:$port" --task all --trials "$TRIALS" \
@@ -156,4 +165,4 @@ pair eval_no_tcl eval_multiframe
 
 "$PY" docs/results/make_table.py --work "$WORK" --out "$OUT" \
   --runs "base=GR00T N1.5 (single frame)" "multiframe=Multi-frame (T=4)" \
-  "hamlet-no-tcl=HAMLET w/o TCL" "hamlet=HAMLET"
+  "hamlet-no-tcl=HAMLET w/o TCL (T=$HISTORY)" "hamlet=HAMLET (T=$HISTORY)"
