@@ -33,6 +33,7 @@ args = p.parse_args()
 env = gym.make(f"hamlet_sim/{args.task}-v0")
 limit = env.unwrapped.step_limit
 outcomes: dict[str, int] = {}
+first_next: dict[str, int] = {}  # what came first after the first release
 with PolicyClient(args.server) as client:
     for s in range(args.episodes):
         obs, _ = env.reset(seed=args.seed + s)
@@ -84,6 +85,11 @@ with PolicyClient(args.server) as client:
         outcome = "success" if info.get("success") else ("partial" if info.get("partial_success") else "none")
         key = f"{outcome}, {grasps} grasps, {releases} releases"
         outcomes[key] = outcomes.get(key, 0) + 1
+        if releases:
+            # after the first release: ready pose first (Twice: "done", the wrong branch), a close first, or neither
+            after = events[events.index(next(e for e in events if e.startswith("r"))) + 1 :]
+            nxt = next((e.split("@")[0] for e in after if e.startswith(("ready@", "close@"))), "neither")
+            first_next[nxt] = first_next.get(nxt, 0) + 1
         if args.verbose:
             sites = " ".join(f"{st.name}=({st.xy[0]:.2f},{st.xy[1]:.2f})" for st in w.sites)
             print(
@@ -93,3 +99,4 @@ with PolicyClient(args.server) as client:
 print(f"{args.task}, {args.episodes} episodes from seed {args.seed}:")
 for k, n in sorted(outcomes.items(), key=lambda kv: -kv[1]):
     print(f"  {n:3d}  {k}")
+print("after the first release, first came: " + ", ".join(f"{k} {n}" for k, n in sorted(first_next.items())))
