@@ -278,7 +278,13 @@ mod tests {
             r.rows.iter().map(|row| row.batch).collect::<Vec<_>>(),
             vec![1, 2]
         );
-        assert_eq!(r.warmup, 4);
+        // Warm-up is raised to the model's history length, so every measured step has a full window.
+        let history = crate::model::checkpoint::Checkpoint::builtin()
+            .unwrap()
+            .config
+            .hamlet
+            .history_length;
+        assert_eq!(r.warmup, history);
         assert!(r.rows.iter().all(|row| row.latency_ms.count == 2));
     }
 }

@@ -61,23 +61,24 @@ def test_metadata_is_default_model(live_client: PolicyClient) -> None:
     assert meta.model_name
     assert [(c.name, c.height, c.width) for c in meta.cameras] == [("table", 64, 64), ("wrist", 64, 64)]
     assert (meta.state_dim, meta.action_dim, meta.action_horizon) == (4, 4, 16)
-    assert (meta.history_length, meta.moment_tokens, meta.memory_mode) == (4, 4, "hamlet")
+    assert (meta.history_length, meta.moment_tokens, meta.memory_mode) == (8, 4, "hamlet")
     assert len(meta.state_names) in (0, 4) and len(meta.action_names) in (0, 4)
 
 
 def test_whole_episode(live_client: PolicyClient) -> None:
     ep = live_client.start_episode(instruction(live_client))
-    assert ep.id and ep.history_length == 4
+    assert ep.id and ep.history_length == 8
     filled = []
-    for t in range(6):
+    steps = ep.history_length + 2  # past the point where the window is full
+    for t in range(steps):
         actions = ep.act(*observation(t))
         assert actions.shape == (16, 4) and actions.dtype == np.float32
         assert np.all(np.isfinite(actions))
         assert ep.step == t + 1 and ep.last.step == t and ep.last_replayed is False
         assert ep.last_timing.total_ms > 0
         filled.append(ep.last.history_filled)
-    assert all(1 <= f <= 4 for f in filled) and filled == sorted(filled) and filled[-1] == 4
-    assert ep.end() == 6
+    assert all(1 <= f <= 8 for f in filled) and filled == sorted(filled) and filled[-1] == 8
+    assert ep.end() == steps
     with pytest.raises(EpisodeNotFound) as err:
         live_client.end_episode(ep.id)
     assert "ended" in err.value.details.lower()
