@@ -288,8 +288,7 @@ def test_place_jitter_puts_cubes_off_center_and_picks_them_up_there(name: str) -
     for jitter in (0.0, 0.05):
         env = make(name)
         env.reset(seed=3)
-        u = env.unwrapped
-        w = u.world
+        w = env.unwrapped.world
         expert = make_expert(env, seed=3, place_jitter=jitter)
         offsets, grasp_errors = [], []
         info: dict = {}
@@ -300,9 +299,9 @@ def test_place_jitter_puts_cubes_off_center_and_picks_them_up_there(name: str) -
             _, _, term, trunc, info = env.step(expert())
             done = term or trunc
             if held is not None and w.held is None:  # a release: where did the cube land?
-                pad = min(u.world.sites, key=lambda st: float(np.hypot(*(st.xy - w.objects[held].xy))))
+                pad = min(w.sites, key=lambda st: float(np.hypot(*(st.xy - w.objects[held].xy))))
                 offsets.append(w.objects[held].xy - pad.xy)
-                assert u.world.in_site(held, pad.name)
+                assert w.in_site(held, pad.name)
             if held is None and w.held is not None:  # a grasp: were the fingers over where it lay?
                 grasp_errors.append(float(np.hypot(*(lying[w.held] - w.grip[:2]))))
         assert info["success"]

@@ -6,7 +6,7 @@ Closed loop from seeds S... (default 6000), whole chunks, up to the task's step 
 episode it prints one line of events: ``g<i>@t(d)`` a grasp of object i at step t with the
 fingers d from its center, ``r<i>@t(x,y)`` a release at (x, y) with the site it landed in (or
 ``-`` for none), ``T<n>`` the task's transfer count after that release, ``ready@t`` the first
-time after a release (or the start) that the gripper came back near the ready pose (within
+time after a release that the gripper came back near the ready pose (within
 0.05 in xy, 0.1 in z), ``close@t(d)`` the first low close (z < 0.15) after a release with the
 fingers d from the nearest free object's center, then the outcome and
 where the gripper ended. The summary counts, per episode, how far it got. It answers "after
@@ -44,6 +44,7 @@ with PolicyClient(args.server) as client:
         info: dict = {}
         t, done = 0, False
         watch_ready = watch_close = False  # armed by a release: log the next visit / close once
+        after_first_release: int | None = None  # index in events just past the first release
         ep = client.start_episode(u.instruction, episode_id=f"trace-{s}-{uuid.uuid4().hex[:6]}")
         with ep:
             while not done and t < limit:
@@ -71,6 +72,8 @@ with PolicyClient(args.server) as client:
                         if "pnp_count" in info:
                             events.append(f"T{info['pnp_count']}")
                         watch_ready = watch_close = True
+                        if after_first_release is None:
+                            after_first_release = len(events)
                     near_ready = (
                         np.hypot(w.grip[0] - READY_POSE[0], w.grip[1] - READY_POSE[1]) < 0.05
                         and abs(w.grip[2] - READY_POSE[2]) < 0.1
@@ -85,9 +88,9 @@ with PolicyClient(args.server) as client:
         outcome = "success" if info.get("success") else ("partial" if info.get("partial_success") else "none")
         key = f"{outcome}, {grasps} grasps, {releases} releases"
         outcomes[key] = outcomes.get(key, 0) + 1
-        if releases:
+        if after_first_release is not None:
             # after the first release: ready pose first (Twice: "done", the wrong branch), a close first, or neither
-            after = events[events.index(next(e for e in events if e.startswith("r"))) + 1 :]
+            after = events[after_first_release:]
             nxt = next((e.split("@")[0] for e in after if e.startswith(("ready@", "close@"))), "neither")
             first_next[nxt] = first_next.get(nxt, 0) + 1
         if args.verbose:
