@@ -20,6 +20,11 @@ fn python_ok(clients: &Path) -> bool {
 fn reads_a_recorded_dataset() {
     let clients = Path::new(env!("CARGO_MANIFEST_DIR")).join("clients/python");
     if !python_ok(&clients) {
+        // `tests/run-all.sh` sets HAMLET_REQUIRE_PYTHON=1: there this is a failure, not a skip.
+        assert!(
+            std::env::var_os("HAMLET_REQUIRE_PYTHON").is_none(),
+            "python3 with numpy, pyarrow and hamlet_sim is not available, and HAMLET_REQUIRE_PYTHON is set"
+        );
         eprintln!("skipped: python3 with numpy, pyarrow and hamlet_sim is not available");
         return;
     }

@@ -14,6 +14,8 @@ fi
 .venv/bin/python -m pip install --quiet "./clients/python[test]"
 # Rust tests that cross-check against NumPy or run the recorder use this interpreter.
 export PATH="$PWD/.venv/bin:$PATH"
+# ... and must not skip for want of it.
+export HAMLET_REQUIRE_PYTHON=1
 
 echo "== cargo build (debug; dependencies at opt-level 3)"
 cargo build --locked --bins

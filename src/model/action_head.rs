@@ -715,6 +715,14 @@ mod tests {
     const VL: usize = 24;
 
     fn head(cfg: &ActionHeadConfig) -> Result<(ActionHead, VarMap)> {
+        head_with_weight_scale(cfg, 5.0)
+    }
+
+    /// A head with every matrix scaled by `weight_scale` and everything perturbed.
+    fn head_with_weight_scale(
+        cfg: &ActionHeadConfig,
+        weight_scale: f64,
+    ) -> Result<(ActionHead, VarMap)> {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
         let h = ActionHead::new(cfg, VL, vb.pp("action_head"))?;
@@ -728,7 +736,7 @@ mod tests {
             let t = var.as_tensor();
             let noise = Tensor::randn(0f32, 0.05, t.dims(), t.device())?;
             let scale = if name.contains(".W") || name.ends_with(".weight") && t.rank() == 2 {
-                5.0
+                weight_scale
             } else {
                 1.0
             };
@@ -824,19 +832,30 @@ mod tests {
             max_abs_diff(&out, &other_vl)? > 1e-4,
             "VL features do not reach the actions"
         );
-        // Batch rows are independent.
-        let first = h.sample(
-            &vl.narrow(0, 0, 1)?,
-            &state.narrow(0, 0, 1)?,
-            &noise.narrow(0, 0, 1)?,
-        )?;
-        // Equal up to f32 rounding, which differs between batch shapes (relative 1e-5).
-        let scale = out.abs()?.max_all()?.to_scalar::<f32>()?.max(1.0);
-        let diff = max_abs_diff(&first, &out.narrow(0, 0, 1)?)?;
-        assert!(
-            diff < 1e-5 * scale,
-            "row 0 alone vs in a batch: {diff} (scale {scale})"
-        );
+        Ok(())
+    }
+
+    #[test]
+    fn batch_rows_are_sampled_independently() -> Result<()> {
+        // Unscaled weights: with `head`'s 5x matrices the actions reach the thousands, where
+        // near one-hot attention turns the f32 rounding differences between batch shapes into
+        // jumps of up to 10 % (seen in 1 of 300 runs), which would hide nothing but flake.
+        let (h, _) = head_with_weight_scale(&small_cfg(), 1.0)?;
+        let (vl, state, noise) = inputs(3)?;
+        let all = h.sample(&vl, &state, &noise)?;
+        for row in 0..3 {
+            let alone = h.sample(
+                &vl.narrow(0, row, 1)?,
+                &state.narrow(0, row, 1)?,
+                &noise.narrow(0, row, 1)?,
+            )?;
+            let scale = all.abs()?.max_all()?.to_scalar::<f32>()?.max(1.0);
+            let diff = max_abs_diff(&alone, &all.narrow(0, row, 1)?)?;
+            assert!(
+                diff < 1e-5 * scale,
+                "row {row} alone vs in a batch: {diff} (scale {scale})"
+            );
+        }
         Ok(())
     }
 

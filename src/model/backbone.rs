@@ -362,6 +362,11 @@ save_file({k: np.ascontiguousarray(v) for k, v in w.items()}, sys.argv[3])
             .status();
         match status {
             Ok(s) if s.success() => {}
+            // `tests/run-all.sh` sets HAMLET_REQUIRE_PYTHON=1: there a missing reference is a
+            // failure, never a silent skip.
+            other if std::env::var_os("HAMLET_REQUIRE_PYTHON").is_some() => {
+                panic!("python3 with numpy and safetensors could not run the reference ({other:?}); HAMLET_REQUIRE_PYTHON is set")
+            }
             other => {
                 eprintln!("skipping: python3 with numpy and safetensors could not run the reference ({other:?})");
                 return Ok(());
