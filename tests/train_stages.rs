@@ -327,6 +327,50 @@ fn tcl_separates_positives_from_negatives_with_the_backbone_frozen() {
 }
 
 #[test]
+fn kept_checkpoints_are_the_run_at_each_save() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let out = tmp.path().join("kept");
+    let mut a = args(&data, out.clone(), 4, 4, 1e-3);
+    a.init = Some(init);
+    a.checkpoint_every = 2;
+    a.keep_checkpoints = true;
+    train(Stage::Hamlet, &a).expect("train");
+    let (two, four) = (
+        hamlet::train::kept_checkpoint_dir(&out, 2),
+        hamlet::train::kept_checkpoint_dir(&out, 4),
+    );
+    assert_eq!(two, out.join("step-000002"));
+    let mut kept: Vec<String> = std::fs::read_dir(&out)
+        .expect("read out")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    kept.sort();
+    assert_eq!(kept, ["step-000002", "step-000004"]);
+    assert_eq!(TrainerState::load(&two).expect("state").step, 2);
+    assert!(
+        !two.join("optimizer.safetensors").exists(),
+        "a kept checkpoint is for serving"
+    );
+    // The last kept copy is the run's final checkpoint; the step-2 copy is an earlier point.
+    let (last, final_, early) = (tensors(&four), tensors(&out), tensors(&two));
+    let mut differs = false;
+    for (name, t) in &final_ {
+        assert_eq!(
+            bits(t),
+            bits(&last[name]),
+            "{name}: step-4 copy is not the final checkpoint"
+        );
+        differs |= bits(t) != bits(&early[name]);
+    }
+    assert!(differs, "the step-2 copy equals the final checkpoint");
+    serve_two_steps(&two, MemoryMode::Hamlet);
+}
+
+#[test]
 fn resume_continues_bit_for_bit() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let data = datasets(tmp.path());

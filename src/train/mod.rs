@@ -177,6 +177,11 @@ pub struct TrainArgs {
     /// Write a checkpoint every N steps (0: only at the end).
     #[arg(long, env = "HAMLET_TRAIN_CHECKPOINT_EVERY", default_value_t = 500)]
     pub checkpoint_every: u64,
+    /// Also keep every checkpoint written (the periodic ones and the last) as a servable copy in
+    /// OUT/step-NNNNNN (no optimizer state): the loss does not tell which step is best in
+    /// closed loop, so the steps can be evaluated side by side.
+    #[arg(long, env = "HAMLET_TRAIN_KEEP_CHECKPOINTS")]
+    pub keep_checkpoints: bool,
     /// Stop with a checkpoint once this many steps are done, as if interrupted (continue with
     /// --resume).
     #[arg(long, env = "HAMLET_TRAIN_STOP_AT")]
@@ -220,6 +225,7 @@ impl TrainArgs {
             max_grad_norm: None,
             history: None,
             checkpoint_every: 500,
+            keep_checkpoints: false,
             stop_at: None,
             resume: false,
             freeze: Vec::new(),
@@ -556,10 +562,10 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         progress.set_message(format!("loss {loss_value:.4} lr {lr:.2e}"));
         let done = trainer.state.step;
         if done < end && args.checkpoint_every > 0 && done.is_multiple_of(args.checkpoint_every) {
-            trainer.save(&opt)?;
+            trainer.save(&opt, args.keep_checkpoints)?;
         }
     }
-    trainer.save(&opt)?;
+    trainer.save(&opt, args.keep_checkpoints)?;
     progress.finish_and_clear();
 
     let log = &trainer.state.log;
@@ -978,7 +984,9 @@ impl Trainer {
     /// Writes the checkpoint directory, the optimizer state and (last) the trainer state. Each
     /// file goes to a staging directory first and is then renamed into place, so a crash while
     /// writing never leaves a half-written file under its real name.
-    fn save(&mut self, opt: &AdamW) -> Result<(), TrainError> {
+    /// With `keep`, the checkpoint (no optimizer state) is also written to
+    /// [`kept_checkpoint_dir`].
+    fn save(&mut self, opt: &AdamW, keep: bool) -> Result<(), TrainError> {
         let staging = self.out.join(".saving");
         let io = |path: &Path| {
             let path = path.to_path_buf();
@@ -1010,6 +1018,15 @@ impl Trainer {
             std::fs::rename(staging.join(name), &dst).map_err(io(&dst))?;
         }
         std::fs::remove_dir(&staging).map_err(io(&staging))?;
+        if keep {
+            let kept = kept_checkpoint_dir(&self.out, self.state.step);
+            ckpt.save(&kept)?;
+            std::fs::copy(
+                self.out.join(TRAINER_STATE_FILE),
+                kept.join(TRAINER_STATE_FILE),
+            )
+            .map_err(io(&kept))?;
+        }
         tracing::debug!(
             stage = self.stage.as_str(),
             step = self.state.step,
@@ -1018,6 +1035,11 @@ impl Trainer {
         );
         Ok(())
     }
+}
+
+/// Where `--keep-checkpoints` keeps the checkpoint of `step`: `out/step-NNNNNN`.
+pub fn kept_checkpoint_dir(out: &Path, step: u64) -> PathBuf {
+    out.join(format!("step-{step:06}"))
 }
 
 fn progress_bar(hidden: bool, total: u64, position: u64, stage: Stage) -> ProgressBar {
