@@ -251,25 +251,12 @@ def record(
         raise ValueError(f"miss_rate must be in [0, 1], got {miss_rate}")
     if not 0.0 <= place_jitter <= MAX_PLACE_JITTER:
         raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on its pad), got {place_jitter}")
-    name = task_name(task)
-    root = Path(out)
-    if root.exists() and any(root.iterdir()):
-        if not overwrite:
-            raise FileExistsError(f"{root} is not empty (pass --overwrite to replace it)")
-        shutil.rmtree(root)
-    (root / "meta").mkdir(parents=True, exist_ok=True)
-    env = make(name)
-    instruction = INSTRUCTIONS[name]
-    fps = int(env.metadata.get("render_fps", FPS))
-    schema = _schema()
-    feats = features()
-    episode_rows, stats_rows, all_stats = [], [], []
-    total = 0
+    writer = DatasetWriter(out, task, overwrite=overwrite)
+    env = make(writer.task)
     attempt = seed
-    bar = tqdm(total=episodes, desc=f"record {name}", unit="ep", disable=not progress)
-    ep = 0
-    while ep < episodes:
-        failed = attempt - seed - ep
+    bar = tqdm(total=episodes, desc=f"record {writer.task}", unit="ep", disable=not progress)
+    while writer.episodes < episodes:
+        failed = attempt - seed - writer.episodes
         if failed >= max(10, episodes):
             # never loop forever on settings under which the expert cannot succeed
             raise ValueError(
@@ -284,7 +271,43 @@ def record(
         if first_frames is not None:
             observations, actions = observations[:first_frames], actions[:first_frames]
             scenes = scenes[:first_frames]
+        writer.add(observations, actions, scenes)
+        bar.update(1)
+        bar.set_postfix(frames=writer.frames)
+    bar.close()
+    env.close()
+    return writer.close()
+
+
+class DatasetWriter:
+    """Writes episodes of one task, one at a time, as the LeRobot v2.1 layout above.
+
+    ``add`` writes an episode's parquet file at once; ``close`` writes the ``meta/`` files and
+    returns ``info.json``. A non-empty ``out`` is refused unless ``overwrite``.
+    """
+
+    def __init__(self, out: str | Path, task: str, *, overwrite: bool = False) -> None:
+        self.task = task_name(task)
+        self.root = Path(out)
+        if self.root.exists() and any(self.root.iterdir()):
+            if not overwrite:
+                raise FileExistsError(f"{self.root} is not empty (pass --overwrite to replace it)")
+            shutil.rmtree(self.root)
+        (self.root / "meta").mkdir(parents=True, exist_ok=True)
+        self.instruction = INSTRUCTIONS[self.task]
+        self.fps = FPS
+        self.episodes = 0
+        self.frames = 0
+        self._schema = _schema()
+        self._episode_rows: list[dict[str, Any]] = []
+        self._stats_rows: list[dict[str, Any]] = []
+
+    def add(self, observations: list[dict[str, np.ndarray]], actions: list[np.ndarray], scenes: list[np.ndarray]) -> None:
+        """One episode: the observation before each action, the action, the scene vector."""
         n = len(actions)
+        if not (n == len(observations) == len(scenes)) or n == 0:
+            raise ValueError(f"an episode needs as many observations and scenes as actions (> 0), got {len(observations)}, {n}, {len(scenes)}")
+        ep = self.episodes
         frame_index = np.arange(n, dtype=np.int64)
         cols: dict[str, Any] = {}
         imgs: dict[str, np.ndarray] = {}
@@ -296,17 +319,16 @@ def record(
         state = np.stack([o["state"] for o in observations]).astype(np.float32)
         scene = np.stack(scenes).astype(np.float32)
         action = np.stack(actions).astype(np.float32)
-        timestamp = (frame_index / fps).astype(np.float32)
         cols["observation.state"] = list(state)
         cols["observation.environment_state"] = list(scene)
         cols["action"] = list(action)
-        cols["timestamp"] = timestamp
+        cols["timestamp"] = (frame_index / self.fps).astype(np.float32)
         cols["frame_index"] = frame_index
         cols["episode_index"] = np.full(n, ep, dtype=np.int64)
-        cols["index"] = total + frame_index
+        cols["index"] = self.frames + frame_index
         cols["task_index"] = np.zeros(n, dtype=np.int64)
-        table = pa.Table.from_pydict(cols, schema=schema)
-        path = root / DATA_PATH.format(episode_chunk=ep // CHUNKS_SIZE, episode_index=ep)
+        table = pa.Table.from_pydict(cols, schema=self._schema)
+        path = self.root / DATA_PATH.format(episode_chunk=ep // CHUNKS_SIZE, episode_index=ep)
         path.parent.mkdir(parents=True, exist_ok=True)
         pq.write_table(table, path)
 
@@ -316,40 +338,38 @@ def record(
         stats["action"] = _stats(action)
         for k in ("timestamp", "frame_index", "episode_index", "index", "task_index"):
             stats[k] = _stats(np.asarray(cols[k]))
-        stats_rows.append({"episode_index": ep, "stats": stats})
-        all_stats.append(stats)
-        episode_rows.append({"episode_index": ep, "tasks": [instruction], "length": n})
-        total += n
-        ep += 1
-        bar.update(1)
-        bar.set_postfix(frames=total)
-    bar.close()
-    env.close()
+        self._stats_rows.append({"episode_index": ep, "stats": stats})
+        self._episode_rows.append({"episode_index": ep, "tasks": [self.instruction], "length": n})
+        self.frames += n
+        self.episodes += 1
 
-    info_json = {
-        "codebase_version": CODEBASE_VERSION,
-        "robot_type": "hamlet_sim",
-        "total_episodes": episodes,
-        "total_frames": total,
-        "total_tasks": 1,
-        "total_videos": 0,
-        "total_chunks": max(1, math.ceil(episodes / CHUNKS_SIZE)),
-        "chunks_size": CHUNKS_SIZE,
-        "fps": fps,
-        "splits": {"train": f"0:{episodes}"},
-        "data_path": DATA_PATH,
-        "video_path": None,
-        "features": feats,
-    }
-    meta = root / "meta"
-    (meta / "info.json").write_text(json.dumps(info_json, indent=4) + "\n")
-    _write_jsonl(meta / "episodes.jsonl", episode_rows)
-    _write_jsonl(meta / "tasks.jsonl", [{"task_index": 0, "task": instruction}])
-    _write_jsonl(meta / "episodes_stats.jsonl", stats_rows)
-    if all_stats:
-        merged = {k: _merge_stats([s[k] for s in all_stats]) for k in all_stats[0]}
-        (meta / "stats.json").write_text(json.dumps(merged, indent=4) + "\n")
-    return info_json
+    def close(self) -> dict[str, Any]:
+        """Writes ``meta/`` and returns ``info.json``."""
+        info_json = {
+            "codebase_version": CODEBASE_VERSION,
+            "robot_type": "hamlet_sim",
+            "total_episodes": self.episodes,
+            "total_frames": self.frames,
+            "total_tasks": 1,
+            "total_videos": 0,
+            "total_chunks": max(1, math.ceil(self.episodes / CHUNKS_SIZE)),
+            "chunks_size": CHUNKS_SIZE,
+            "fps": self.fps,
+            "splits": {"train": f"0:{self.episodes}"},
+            "data_path": DATA_PATH,
+            "video_path": None,
+            "features": features(),
+        }
+        meta = self.root / "meta"
+        (meta / "info.json").write_text(json.dumps(info_json, indent=4) + "\n")
+        _write_jsonl(meta / "episodes.jsonl", self._episode_rows)
+        _write_jsonl(meta / "tasks.jsonl", [{"task_index": 0, "task": self.instruction}])
+        _write_jsonl(meta / "episodes_stats.jsonl", self._stats_rows)
+        if self._stats_rows:
+            parts = [r["stats"] for r in self._stats_rows]
+            merged = {k: _merge_stats([p[k] for p in parts]) for k in parts[0]}
+            (meta / "stats.json").write_text(json.dumps(merged, indent=4) + "\n")
+        return info_json
 
 
 def _write_jsonl(path: Path, rows: list[dict[str, Any]]) -> None:
