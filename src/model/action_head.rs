@@ -839,7 +839,7 @@ mod tests {
     fn batch_rows_are_sampled_independently() -> Result<()> {
         // Unscaled weights: with `head`'s 5x matrices the actions reach the thousands, where
         // near one-hot attention turns the f32 rounding differences between batch shapes into
-        // jumps of up to 10 % (seen in 1 of 300 runs), which would hide nothing but flake.
+        // jumps of up to 8 % (seen in 1 of 300 runs), which would hide nothing but flake.
         let (h, _) = head_with_weight_scale(&small_cfg(), 1.0)?;
         let (vl, state, noise) = inputs(3)?;
         let all = h.sample(&vl, &state, &noise)?;

@@ -1019,13 +1019,19 @@ impl Trainer {
         }
         std::fs::remove_dir(&staging).map_err(io(&staging))?;
         if keep {
+            // A copy of the files just written (the optimizer state is for resuming only).
             let kept = kept_checkpoint_dir(&self.out, self.state.step);
-            ckpt.save(&kept)?;
-            std::fs::copy(
-                self.out.join(TRAINER_STATE_FILE),
-                kept.join(TRAINER_STATE_FILE),
-            )
-            .map_err(io(&kept))?;
+            std::fs::create_dir_all(&kept).map_err(io(&kept))?;
+            for name in [
+                CONFIG_FILE,
+                WEIGHTS_FILE,
+                TOKENIZER_FILE,
+                STATS_FILE,
+                TRAINER_STATE_FILE,
+            ] {
+                let dst = kept.join(name);
+                std::fs::copy(self.out.join(name), &dst).map_err(io(&dst))?;
+            }
         }
         tracing::debug!(
             stage = self.stage.as_str(),

@@ -406,12 +406,18 @@ class CoverAndStackEnv(TabletopEnv):
         # the cups look alike: the one nearest the cube (the one to cover it) comes first
         return [0, self.progress["nearest"], self.progress["other"]]
 
+    def covered(self) -> bool:
+        """The nearest cup is down over the cube."""
+        near = self.progress["nearest"]
+        return self.world.held != near and self.world.objects[near].covers == 0
+
+    def stacked(self) -> bool:
+        """Covered, and the other cup is down on the covering cup."""
+        w, other = self.world, self.progress["other"]
+        return self.covered() and w.held != other and w.objects[other].support == self.progress["nearest"]
+
     def _check(self) -> tuple[bool, bool]:
-        w = self.world
-        near, other = self.progress["nearest"], self.progress["other"]
-        covered = w.held != near and w.objects[near].covers == 0
-        stacked = covered and w.held != other and w.objects[other].support == near
-        return (stacked and self._gripper_clear(), covered)
+        return (self.stacked() and self._gripper_clear(), self.covered())
 
 
 # ==================================================================== Swap Cubes

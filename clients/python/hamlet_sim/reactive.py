@@ -109,15 +109,13 @@ class ReactiveExpert:
             return ("ready",)
         if name == "CoverAndStack":
             near, other = env.progress["nearest"], env.progress["other"]
-            covered = w.held != near and w.objects[near].covers == 0
-            if not covered:
+            if not env.covered():
                 if w.held == near:
                     return ("place", near, w.objects[0].xy, 0.0)
                 if w.held is not None:
                     return ("place", w.held, w.grip[:2], 0.0)  # the wrong cup: put it down here
                 return ("pick", near)
-            stacked = w.held != other and w.objects[other].support == near
-            if not stacked:
+            if not env.stacked():
                 if w.held == other:
                     return ("place", other, w.objects[near].xy, CUP_NEST)
                 return ("pick", other)

@@ -1,6 +1,6 @@
 """Does a served policy grasp the first object, and how far off is it when it closes?
 
-Usage: python docs/results/diagnostics/first_grasp.py HOST:PORT TASK EPISODES [--execute K] [--calls N]
+Usage: python docs/results/diagnostics/first_grasp.py HOST:PORT TASK EPISODES [--execute K] [--calls N] [--add-action DX,DY,DZ,G]
 
 Closed loop from seeds 6000... for at most N calls (default 12). Per episode it records:
 * the smallest xy distance between the fingers and the first object to grasp (the cube; in
@@ -26,7 +26,21 @@ p.add_argument("task")
 p.add_argument("episodes", type=int)
 p.add_argument("--execute", type=int, default=None, help="actions of each chunk to execute (default all)")
 p.add_argument("--calls", type=int, default=12)
+p.add_argument(
+    "--add-action",
+    default=None,
+    metavar="DX,DY,DZ,G",
+    help="add this to every action before executing it (to test whether a measured bias explains the misses)",
+)
 args = p.parse_args()
+offset = np.zeros(4, np.float32)
+if args.add_action is not None:
+    try:
+        offset = np.array([float(v) for v in args.add_action.split(",")], np.float32)
+    except ValueError:
+        offset = np.zeros(0)
+    if offset.shape != (4,):
+        p.error(f"--add-action: expected four comma-separated numbers DX,DY,DZ,G, got {args.add_action!r}")
 
 env = gym.make(f"hamlet_sim/{args.task}-v0")
 closest, at_close, grasped = [], [], []
@@ -49,7 +63,7 @@ with PolicyClient(args.server) as client:
                     best = min(best, d)
                     if first_close is None and a[3] > 0 and w.grip[2] < 0.15:
                         first_close = d
-                    obs, *_ = env.step(np.clip(a, -1, 1).astype(np.float32))
+                    obs, *_ = env.step(np.clip(a + offset, -1, 1).astype(np.float32))
                     if w.held == idx:
                         got = True
                         break
