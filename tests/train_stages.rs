@@ -18,7 +18,7 @@ use hamlet::model::config::{ActionHeadConfig, LanguageConfig, PolicyConfig, Visi
 use hamlet::model::policy::{Policy, Rgb8Image, StepInput};
 use hamlet::model::MemoryMode;
 use hamlet::train::stages::is_trainable;
-use hamlet::train::{evaluate, train, Stage, TrainArgs, TrainerState};
+use hamlet::train::{evaluate, train, CacheDtype, Stage, TrainArgs, TrainerState};
 
 /// Two datasets, one task each, with instructions of different token counts (so batches run
 /// in groups): 2 × 24 and 1 × 28 frames.
@@ -743,4 +743,46 @@ fn state_dropout_changes_what_the_model_sees_and_is_part_of_the_run() {
         err.contains("--state-dropout 1 is not a probability"),
         "{err}"
     );
+}
+
+/// `--cache-dtype f16|bf16` rounds the cached backbone outputs once and nothing else: the
+/// hamlet stage's step-0 loss moves by rounding error only (but does move, so the rounding
+/// happened), the choice is stored in the run config, and resuming with another one is refused.
+#[test]
+fn a_half_precision_cache_rounds_the_cached_features_only() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let run = |name: &str, dtype: Option<CacheDtype>| -> (f64, PathBuf) {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 2, 6, 1e-3);
+        a.init = Some(init.clone());
+        a.cache_dtype = dtype;
+        a.checkpoint_every = 0;
+        train(Stage::Hamlet, &a).expect("train hamlet");
+        let state = TrainerState::load(&out).expect("state");
+        assert_eq!(state.run.cache_dtype, dtype.unwrap_or_default());
+        (state.log[0].loss, out)
+    };
+    let (full, _) = run("f32", None);
+    for dtype in [CacheDtype::F16, CacheDtype::Bf16] {
+        let (half, half_dir) = run(&dtype.to_string(), Some(dtype));
+        let rel = (half - full).abs() / full.abs();
+        // bf16 keeps 8 mantissa bits (relative rounding 2⁻⁹), f16 11.
+        assert!(rel < 2e-2, "{dtype}: step-0 loss {half} vs f32's {full}");
+        assert_ne!(
+            half.to_bits(),
+            full.to_bits(),
+            "{dtype} left the loss bit-identical"
+        );
+
+        let mut resume = args(&data, half_dir, 2, 6, 1e-3);
+        resume.init = Some(init.clone());
+        resume.resume = true;
+        resume.cache_dtype = Some(CacheDtype::F32);
+        let err = train(Stage::Hamlet, &resume)
+            .expect_err("another cache dtype on resume")
+            .to_string();
+        assert!(err.contains("--cache-dtype f32"), "{err}");
+    }
 }

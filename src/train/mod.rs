@@ -97,6 +97,47 @@ impl std::fmt::Display for Stage {
     }
 }
 
+/// The dtype the frozen backbone's cached per-frame outputs are kept in (`--cache-dtype`).
+///
+/// The cache holds every training frame's prefix rows and moment outputs for the whole run, so
+/// it is what bounds the data a machine can train on: f16 or bf16 halves it. Values are rounded
+/// once, when cached, and widened back to the training dtype when a batch is assembled; the
+/// served model, often stored in f16 itself, computes those features at that precision anyway.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum CacheDtype {
+    #[default]
+    F32,
+    F16,
+    Bf16,
+}
+
+impl CacheDtype {
+    pub fn dtype(&self) -> candle_core::DType {
+        match self {
+            CacheDtype::F32 => candle_core::DType::F32,
+            CacheDtype::F16 => candle_core::DType::F16,
+            CacheDtype::Bf16 => candle_core::DType::BF16,
+        }
+    }
+
+    fn is_f32(&self) -> bool {
+        *self == CacheDtype::F32
+    }
+}
+
+impl std::fmt::Display for CacheDtype {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CacheDtype::F32 => "f32",
+            CacheDtype::F16 => "f16",
+            CacheDtype::Bf16 => "bf16",
+        })
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
     #[error(transparent)]
@@ -199,6 +240,11 @@ pub struct TrainArgs {
     /// the only source of where to go on those samples [default: 0].
     #[arg(long, env = "HAMLET_TRAIN_STATE_DROPOUT")]
     pub state_dropout: Option<f64>,
+    /// Dtype of the frozen backbone's per-frame outputs cached by the hamlet stage and by base
+    /// with `--freeze backbone.`: f16 or bf16 halve the cache, the run's largest memory use
+    /// (about 25 KB per frame in f32 for hamlet-tiny) [default: f32].
+    #[arg(long, env = "HAMLET_TRAIN_CACHE_DTYPE", value_enum)]
+    pub cache_dtype: Option<CacheDtype>,
     /// Compute threads (default: candle's, RAYON_NUM_THREADS / CANDLE_NUM_THREADS or the core
     /// count). On a busy machine 1 can be faster: candle's element-wise pool spin-waits.
     #[arg(long, env = "HAMLET_TRAIN_THREADS")]
@@ -230,6 +276,7 @@ impl TrainArgs {
             resume: false,
             freeze: Vec::new(),
             state_dropout: None,
+            cache_dtype: None,
             threads: None,
             no_progress: false,
         }
@@ -256,6 +303,9 @@ pub struct RunConfig {
     /// `--state-dropout` (0 when absent: runs saved before it existed had none).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub state_dropout: f64,
+    /// `--cache-dtype` (f32 when absent: runs saved before it existed cached in f32).
+    #[serde(default, skip_serializing_if = "CacheDtype::is_f32")]
+    pub cache_dtype: CacheDtype,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -447,6 +497,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         datasets,
         run.seed,
         run.state_dropout,
+        run.cache_dtype,
         &tokenizer_file,
     )?;
 
@@ -603,6 +654,7 @@ fn prepare(
     datasets: Vec<LeRobotDataset>,
     seed: u64,
     state_dropout: f64,
+    cache_dtype: CacheDtype,
     tokenizer_file: &Path,
 ) -> Result<(PolicyConfig, MultiDataset, StageInputs), TrainError> {
     let mut cfg = ckpt.config.clone();
@@ -637,6 +689,7 @@ fn prepare(
         stats: ckpt.stats.clone(),
         seed,
         state_dropout,
+        cache_dtype: cache_dtype.dtype(),
         scene,
     };
     Ok((cfg, data, inputs))
@@ -673,6 +726,7 @@ pub fn evaluate(
         datasets,
         seed,
         0.0, // the loss as served: the state always given
+        CacheDtype::F32,
         &checkpoint.join("tokenizer.json"),
     )?;
     let params = Params::new(&ckpt.tensors, |_| false)?;
@@ -764,6 +818,7 @@ fn fresh_run(
         init: args.init.clone(),
         freeze: args.freeze.clone(),
         state_dropout: args.state_dropout.unwrap_or(0.0),
+        cache_dtype: args.cache_dtype.unwrap_or_default(),
     };
     if !(0.0..1.0).contains(&run.state_dropout) {
         return Err(TrainError::Invalid(format!(
@@ -914,6 +969,11 @@ fn check_resume(
         "state-dropout",
         args.state_dropout.map(|v| v.to_string()),
         run.state_dropout.to_string(),
+    );
+    check(
+        "cache-dtype",
+        args.cache_dtype.map(|v| v.to_string()),
+        run.cache_dtype.to_string(),
     );
     if stage.uses_history() {
         check(

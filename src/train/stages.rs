@@ -18,7 +18,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use candle_core::{Device, Tensor, D};
+use candle_core::{DType, Device, Tensor, D};
 use image::RgbImage;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -75,6 +75,8 @@ pub struct StageInputs {
     pub seed: u64,
     /// Probability of replacing a sample's normalized state by zeros (`--state-dropout`).
     pub state_dropout: f64,
+    /// The dtype cached backbone outputs are kept in (`--cache-dtype`).
+    pub cache_dtype: DType,
     /// The scene stage's regression targets (`None` for every other stage).
     pub scene: Option<SceneTargets>,
 }
@@ -262,7 +264,8 @@ impl StageModel {
                         .iter()
                         .map(|&i| Tensor::cat(&[&feats[i].prefix, &feats[i].moments], 0))
                         .collect::<candle_core::Result<Vec<_>>>()?;
-                    flow.loss(head, &Tensor::stack(&rows, 0)?, idx)
+                    let conditioning = Tensor::stack(&rows, 0)?.to_dtype(backbone.dtype())?;
+                    flow.loss(head, &conditioning, idx)
                 })?;
                 Ok(StepLoss {
                     loss,
@@ -302,9 +305,13 @@ impl StageModel {
                             0,
                         )?);
                     }
-                    let mixed = memory.forward(&Tensor::stack(&windows, 0)?, n_m)?;
+                    // Widened back from --cache-dtype to the dtype the trained part runs in.
+                    let compute = backbone.dtype();
+                    let windows = Tensor::stack(&windows, 0)?.to_dtype(compute)?;
+                    let mixed = memory.forward(&windows, n_m)?;
                     let current = MemoryModule::current_step(&mixed, n_m)?;
-                    let conditioning = Tensor::cat(&[&Tensor::stack(&prefixes, 0)?, &current], 1)?;
+                    let prefixes = Tensor::stack(&prefixes, 0)?.to_dtype(compute)?;
+                    let conditioning = Tensor::cat(&[&prefixes, &current], 1)?;
                     flow.loss(head, &conditioning, idx)
                 })?;
                 Ok(StepLoss {
@@ -589,6 +596,9 @@ fn backbone_features(
         let tokens = tokens_tensor(inputs, idx.iter().map(|&i| instructions[i].as_str()))?;
         let feats = backbone.forward(&images, &tokens, true)?;
         let (prefix, moments) = backbone.split_moments(&feats)?;
+        // Rounded once, here: each frame's rows are then views of one chunk-sized tensor.
+        let prefix = prefix.to_dtype(inputs.cache_dtype)?;
+        let moments = moments.to_dtype(inputs.cache_dtype)?;
         for (b, &i) in idx.iter().enumerate() {
             out[i] = Some(FrameFeatures {
                 prefix: prefix.get(b)?,
