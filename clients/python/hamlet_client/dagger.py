@@ -29,19 +29,26 @@ import numpy as np
 from tqdm import tqdm
 
 import hamlet_sim
-from hamlet_sim.reactive import ReactiveExpert
+from hamlet_sim.reactive import CORRECT_RADIUS, ReactiveExpert
 from hamlet_sim.record import DatasetWriter
 
 from .client import PolicyClient
 from .errors import HamletError
 
 
-def rollout(client: PolicyClient, env: Any, seed: int, beta: float, execute: int | None) -> tuple[list, list, list, dict[str, Any], int]:
+def rollout(
+    client: PolicyClient,
+    env: Any,
+    seed: int,
+    beta: float,
+    execute: int | None,
+    correct_radius: float = CORRECT_RADIUS,
+) -> tuple[list, list, list, dict[str, Any], int]:
     """One episode; returns observations, expert actions, scene vectors, the last info and the
     number of steps the policy executed."""
     obs, info = env.reset(seed=seed)
     u = env.unwrapped
-    expert = ReactiveExpert(env, seed=seed)
+    expert = ReactiveExpert(env, seed=seed, correct_radius=correct_radius)
     rng = np.random.default_rng([int(seed), 0xDA66])
     observations, labels, scenes = [], [], []
     policy_steps = 0
@@ -77,6 +84,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="output dataset directory")
     p.add_argument("--beta", type=float, default=0.5, help="probability that the expert executes a chunk (default 0.5)")
     p.add_argument("--execute", type=int, default=None, help="actions of each chunk to execute before the next call (default: the whole chunk)")
+    p.add_argument(
+        "--correct-radius",
+        type=float,
+        default=CORRECT_RADIUS,
+        help=f"the expert moves straight onto a grasp or place pose when below the hover height and this close to it in x/y, else climbs first (default {CORRECT_RADIUS})",
+    )
     p.add_argument("--timeout", type=float, default=30.0, help="per-call deadline in seconds (default 30)")
     p.add_argument("--overwrite", action="store_true", help="replace a non-empty output directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -87,6 +100,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--beta must be in [0, 1]")
     if args.execute is not None and args.execute < 1:
         p.error("--execute must be at least 1")
+    if not args.correct_radius > 0:
+        p.error("--correct-radius must be positive")
     try:
         name = hamlet_sim.task_name(args.task)
         writer = DatasetWriter(args.out, name, overwrite=args.overwrite)
@@ -99,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with PolicyClient(args.server, timeout=args.timeout) as client:
             for i in tqdm(range(args.episodes), desc=f"dagger {name}", unit="ep", disable=args.quiet):
-                observations, labels, scenes, info, steps = rollout(client, env, args.seed + i, args.beta, args.execute)
+                observations, labels, scenes, info, steps = rollout(client, env, args.seed + i, args.beta, args.execute, args.correct_radius)
                 writer.add(observations, labels, scenes)
                 successes += int(info["success"])
                 policy_steps += steps

@@ -10,8 +10,12 @@ close on nothing to open again, a transfer the policy skipped to be done.
 Its motions follow the scripted expert's: poses on the controller grid, straight-line moves
 at a per-episode fraction (``SPEED_RANGE``) of the max speed, vertical descents and retreats
 from the hover height (``HOVER_Z``), opening while it moves. It makes no transit waypoint and
-no waits. Near its target (within ``CORRECT_RADIUS`` in x/y, below the hover height) it moves
-straight onto the grasp or place pose, which is the correction a policy needs.
+no waits. Near its target (within ``correct_radius`` in x/y, below the hover height) it moves
+straight onto the grasp or place pose, which is the correction a policy needs; farther off,
+below the hover height, it goes up first. With the default radius (0.04) a policy that
+descends a few centimetres beside its target is taught to climb back up, and one whose aim
+stays that far off learns a loop of descents and climbs (seen in session 8); a larger radius
+teaches the diagonal move onto the target instead.
 
 Memory: after a release it retreats straight up to the hover height before anything else —
 otherwise, in Pick-and-Place, it would close on the cube it has just put down (which is the
@@ -30,7 +34,8 @@ from .envs import CLEAR_Z
 from .expert import HOVER_Z, SPEED_RANGE, move_action
 from .world import CUP_NEST, GRASP_BAND, GRASP_TOL, GRASP_Z, GRID, GRIP_WIDTH, READY_POSE, snap
 
-#: below the hover height and this close (x/y) to a grasp or place pose, move straight onto it
+#: default: below the hover height and this close (x/y) to a grasp or place pose, move straight
+#: onto it
 CORRECT_RADIUS = 0.04
 #: close when the fingers are this close (x/y) to the object's center, in its grasp band
 CLOSE_RADIUS = 0.5 * GRASP_TOL
@@ -57,9 +62,14 @@ class ReactiveExpert:
     Args:
         env: a hamlet_sim env (wrapped or not).
         seed: seeds the per-episode speeds.
+        correct_radius: below the hover height and this close (x/y) to a grasp or place pose,
+            move straight onto it; farther, go up to the hover height first.
     """
 
-    def __init__(self, env: gym.Env, seed: int | None = None) -> None:
+    def __init__(self, env: gym.Env, seed: int | None = None, correct_radius: float = CORRECT_RADIUS) -> None:
+        if not correct_radius > 0:
+            raise ValueError(f"correct_radius must be positive, got {correct_radius}")
+        self.correct_radius = float(correct_radius)
         self.env: Any = env.unwrapped
         self.rng = np.random.default_rng(None if seed is None else [int(seed), 0xEAC7])
         self._episode: int | None = None
@@ -160,9 +170,9 @@ class ReactiveExpert:
         close below the hover height, else up to the hover height, across, and down."""
         w = self.env.world
         d = math.hypot(*(w.grip[:2] - pose[:2]))
-        if d <= CORRECT_RADIUS and w.grip[2] <= HOVER_TOP:
+        if d <= self.correct_radius and w.grip[2] <= HOVER_TOP:
             return _first(self._move(pose, grip), self._still(grip))
-        if w.grip[2] < HOVER_TOP - 2 * GRID and d > CORRECT_RADIUS:
+        if w.grip[2] < HOVER_TOP - 2 * GRID and d > self.correct_radius:
             return _first(self._move(np.array([w.grip[0], w.grip[1], HOVER_Z]), grip), self._still(grip))
         hover = np.array([pose[0], pose[1], HOVER_Z])
         return _first(self._move(hover, grip), self._move(pose, grip), self._still(grip))

@@ -30,21 +30,24 @@ def run(env, expert, seed: int, junk_until: int = 0, steps: int | None = None):
     return info
 
 
+@pytest.mark.parametrize("correct_radius", [0.04, 0.12])
 @pytest.mark.parametrize("task", list(hamlet_sim.TASKS))
-def test_finishes_every_task_within_the_step_limit(task: str) -> None:
+def test_finishes_every_task_within_the_step_limit(task: str, correct_radius: float) -> None:
     env = hamlet_sim.make(task)
     for seed in range(5):
-        info = run(env, ReactiveExpert(env, seed=seed), 300 + seed)
+        info = run(env, ReactiveExpert(env, seed=seed, correct_radius=correct_radius), 300 + seed)
         assert info["success"], f"{task} seed {300 + seed}: {info}"
 
 
+@pytest.mark.parametrize("correct_radius", [0.04, 0.12])
 @pytest.mark.parametrize("task", list(hamlet_sim.TASKS))
-def test_recovers_from_random_actions(task: str) -> None:
+def test_recovers_from_random_actions(task: str, correct_radius: float) -> None:
     # Random chunks knock the cube off, close on nothing, release in the wrong place; the
     # expert reads the state afresh and finishes anyway (given time: the junk costs steps).
     env = hamlet_sim.make(task, step_limit=3000)
     for seed in range(6):
-        info = run(env, ReactiveExpert(env, seed=seed), 400 + seed, junk_until=200, steps=3000)
+        expert = ReactiveExpert(env, seed=seed, correct_radius=correct_radius)
+        info = run(env, expert, 400 + seed, junk_until=200, steps=3000)
         assert info["success"], f"{task} seed {400 + seed}: {info}"
 
 
@@ -96,3 +99,28 @@ def test_after_a_release_it_retreats_before_picking_again() -> None:
         obs, *_ = env.step(expert(obs))
     a = expert(obs)
     assert a[2] < 0, "from the hover pose it goes down for the next transfer"
+
+
+def test_a_larger_correct_radius_moves_diagonally_onto_the_place_instead_of_climbing() -> None:
+    # Holding the cube 8 cm short of the pad, below the hover height: by default the expert
+    # climbs to the hover height first; with correct_radius 0.12 it heads down and across.
+    env, w = pnp_env()
+    u = env.unwrapped
+    cube = w.objects[0].xy.copy()
+    w.grip = snap([cube[0], cube[1], GRASP_Z["cube"]])
+    w.opening = GRIP_WIDTH["cube"]
+    w.held = 0
+    side = u.progress["side"]
+    pad = w.site("right" if side == "left" else "left").xy
+    toward = (pad - cube) / np.hypot(*(pad - cube))
+    start = pad - 0.08 * toward
+    w.grip = snap([start[0], start[1], 0.2])
+    w.objects[0].xy = w.grip[:2].copy()
+    climb = ReactiveExpert(env, seed=0)()
+    assert climb[2] > 0 and abs(climb[0]) < 1e-6 and abs(climb[1]) < 1e-6, f"{climb}: not straight up"
+    direct = ReactiveExpert(env, seed=0, correct_radius=0.12)()
+    assert direct[2] < 0, f"{direct}: not down"
+    assert float(np.dot(direct[:2], toward)) > 0, f"{direct}: not towards the pad"
+    assert direct[3] > 0, "it keeps holding the cube"
+    with pytest.raises(ValueError, match="correct_radius"):
+        ReactiveExpert(env, correct_radius=0.0)
