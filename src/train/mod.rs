@@ -495,9 +495,11 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         &ckpt,
         run.history_length,
         datasets,
-        run.seed,
-        run.state_dropout,
-        run.cache_dtype,
+        Feeding {
+            seed: run.seed,
+            state_dropout: run.state_dropout,
+            cache_dtype: run.cache_dtype,
+        },
         &tokenizer_file,
     )?;
 
@@ -646,17 +648,28 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     Ok(report)
 }
 
+/// How a run feeds its losses, beside the model and the data: what `train` takes from its run
+/// config and `evaluate` fixes.
+struct Feeding {
+    seed: u64,
+    state_dropout: f64,
+    cache_dtype: CacheDtype,
+}
+
 /// The stage's model config, the sampled datasets and the inputs every loss reads.
 fn prepare(
     stage: Stage,
     ckpt: &Checkpoint,
     history_length: usize,
     datasets: Vec<LeRobotDataset>,
-    seed: u64,
-    state_dropout: f64,
-    cache_dtype: CacheDtype,
+    feeding: Feeding,
     tokenizer_file: &Path,
 ) -> Result<(PolicyConfig, MultiDataset, StageInputs), TrainError> {
+    let Feeding {
+        seed,
+        state_dropout,
+        cache_dtype,
+    } = feeding;
     let mut cfg = ckpt.config.clone();
     cfg.hamlet.history_length = history_length;
     cfg.memory_mode = stage.memory_mode();
@@ -724,9 +737,11 @@ pub fn evaluate(
         &ckpt,
         history,
         datasets,
-        seed,
-        0.0, // the loss as served: the state always given
-        CacheDtype::F32,
+        Feeding {
+            seed,
+            state_dropout: 0.0, // the loss as served: the state always given
+            cache_dtype: CacheDtype::F32,
+        },
         &checkpoint.join("tokenizer.json"),
     )?;
     let params = Params::new(&ckpt.tensors, |_| false)?;
