@@ -18,7 +18,7 @@ use hamlet::model::config::{ActionHeadConfig, LanguageConfig, PolicyConfig, Visi
 use hamlet::model::policy::{Policy, Rgb8Image, StepInput};
 use hamlet::model::MemoryMode;
 use hamlet::train::stages::is_trainable;
-use hamlet::train::{evaluate, train, CacheDtype, Stage, TrainArgs, TrainerState};
+use hamlet::train::{evaluate, train, CacheDtype, Stage, TrainArgs, TrainReport, TrainerState};
 
 /// Two datasets, one task each, with instructions of different token counts (so batches run
 /// in groups): 2 × 24 and 1 × 28 frames.
@@ -785,4 +785,100 @@ fn a_half_precision_cache_rounds_the_cached_features_only() {
             .to_string();
         assert!(err.contains("--cache-dtype f32"), "{err}");
     }
+}
+
+#[test]
+fn a_feature_cache_reads_back_bit_for_bit_and_is_keyed_by_backbone_and_data() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let store = tmp.path().join("features");
+    let run = |name: &str, init: &Path, feature_cache: Option<&Path>| -> (TrainReport, PathBuf) {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 3, 6, 1e-3);
+        a.init = Some(init.to_path_buf());
+        a.cache_dtype = Some(CacheDtype::F16);
+        a.feature_cache = feature_cache.map(Path::to_path_buf);
+        a.checkpoint_every = 0;
+        (train(Stage::Hamlet, &a).expect("train hamlet"), out)
+    };
+    let same_run = |a: &Path, b: &Path| {
+        let (ta, tb) = (tensors(a), tensors(b));
+        assert_eq!(ta.len(), tb.len());
+        for (name, t) in &ta {
+            assert_eq!(bits(t), bits(&tb[name]), "{name} differs");
+        }
+        let losses = |d: &Path| -> Vec<u64> {
+            let state = TrainerState::load(d).expect("state");
+            state.log.iter().map(|l| l.loss.to_bits()).collect()
+        };
+        assert_eq!(losses(a), losses(b));
+    };
+
+    let (plain, plain_dir) = run("plain", &init, None);
+    let (first, first_dir) = run("first", &init, Some(&store));
+    assert!(plain.cached_frames > 0);
+    assert_eq!(first.cached_frames, plain.cached_frames);
+    assert_eq!(first.stored_frames, 0, "an empty store has nothing to read");
+    let (second, second_dir) = run("second", &init, Some(&store));
+    assert_eq!(
+        second.stored_frames, second.cached_frames,
+        "every frame read back"
+    );
+    same_run(&plain_dir, &first_dir);
+    same_run(&plain_dir, &second_dir);
+
+    // A chunk file that does not read back is computed again, and the run is unchanged.
+    let mut files = Vec::new();
+    for entry in walk(&store) {
+        if entry.extension().is_some_and(|e| e == "safetensors") {
+            files.push(entry);
+        }
+    }
+    assert!(!files.is_empty());
+    std::fs::write(&files[0], b"not a safetensors file").expect("corrupt a chunk");
+    let (repaired, repaired_dir) = run("repaired", &init, Some(&store));
+    assert!(repaired.stored_frames < repaired.cached_frames);
+    assert!(repaired.stored_frames > 0);
+    same_run(&plain_dir, &repaired_dir);
+
+    // Another backbone reads nothing of the first one's.
+    let mut other = Checkpoint::load(&init).expect("load init");
+    let name = other
+        .tensors
+        .keys()
+        .find(|n| n.starts_with("backbone.eagle_model.vision_model."))
+        .cloned()
+        .expect("a vision tensor");
+    let t = &other.tensors[&name];
+    let nudged = (t + 1e-3).expect("nudge");
+    other.tensors.insert(name, nudged);
+    let other_init = tmp.path().join("other-init");
+    other.save(&other_init).expect("save");
+    let (fresh, _) = run("other-backbone", &other_init, Some(&store));
+    assert_eq!(fresh.stored_frames, 0);
+
+    // A dataset re-recorded in place gets new keys; the untouched one is still read.
+    write_dataset(
+        &data[1],
+        10.0,
+        &[synthetic_episode("swap the two cubes", 28, 6.0)],
+    )
+    .expect("rewrite dataset b");
+    let (rerecorded, _) = run("rerecorded", &init, Some(&store));
+    assert!(rerecorded.stored_frames > 0);
+    assert!(rerecorded.stored_frames < rerecorded.cached_frames);
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).expect("read dir") {
+        let path = entry.expect("entry").path();
+        if path.is_dir() {
+            out.extend(walk(&path));
+        } else {
+            out.push(path);
+        }
+    }
+    out
 }

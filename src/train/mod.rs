@@ -6,6 +6,7 @@
 //! - [`optim`]: AdamW with saveable state, warm-up + cosine schedule, gradient clipping.
 //! - [`params`]: a checkpoint's tensors split into variables (trained) and frozen tensors.
 //! - [`cache`]: per-frame outputs of the frozen backbone, computed once (stage 2's speed lever).
+//! - [`feature_store`]: those outputs kept on disk between runs (`--feature-cache DIR`).
 //!
 //! The output directory `--out` is itself the checkpoint directory (`config.json`,
 //! `model.safetensors`, `tokenizer.json`, `stats.json`) plus `trainer_state.json` and
@@ -15,6 +16,7 @@
 //! of their frame, so `--resume` from a checkpoint continues bit for bit as if never stopped.
 
 pub mod cache;
+pub mod feature_store;
 pub mod optim;
 pub mod params;
 pub mod replay;
@@ -245,6 +247,12 @@ pub struct TrainArgs {
     /// (about 25 KB per frame in f32 for hamlet-tiny) [default: f32].
     #[arg(long, env = "HAMLET_TRAIN_CACHE_DTYPE", value_enum)]
     pub cache_dtype: Option<CacheDtype>,
+    /// Directory keeping the frozen backbone's per-frame outputs between runs (hamlet, and base
+    /// with `--freeze backbone.`): a later run over the same frames, backbone, tokenizer and
+    /// cache dtype reads them instead of computing them. Not part of the run's configuration:
+    /// a run gives the same result bit for bit with or without it.
+    #[arg(long, env = "HAMLET_TRAIN_FEATURE_CACHE")]
+    pub feature_cache: Option<PathBuf>,
     /// Compute threads (default: candle's, RAYON_NUM_THREADS / CANDLE_NUM_THREADS or the core
     /// count). On a busy machine 1 can be faster: candle's element-wise pool spin-waits.
     #[arg(long, env = "HAMLET_TRAIN_THREADS")]
@@ -277,6 +285,7 @@ impl TrainArgs {
             freeze: Vec::new(),
             state_dropout: None,
             cache_dtype: None,
+            feature_cache: None,
             threads: None,
             no_progress: false,
         }
@@ -373,6 +382,8 @@ pub struct TrainReport {
     pub cached_frames: usize,
     /// Seconds of `seconds` spent filling that cache (a one-off cost per frame).
     pub cache_seconds: f64,
+    /// Of `cached_frames`, those read from `--feature-cache` instead of computed.
+    pub stored_frames: usize,
     /// Where the steps' time went (forward includes data loading and the cache fill).
     pub phases: PhaseTimes,
     pub memory_mode: MemoryMode,
@@ -401,9 +412,10 @@ impl TrainReport {
     pub fn summary(&self) -> String {
         let cache = if self.cached_frames > 0 {
             format!(
-                "; {} frames cached in {:.1} s ({:.2} steps/s without it)",
+                "; {} frames cached in {:.1} s ({} read from the feature cache; {:.2} steps/s without it)",
                 self.cached_frames,
                 self.cache_seconds,
+                self.stored_frames,
                 self.steady_steps_per_second()
             )
         } else {
@@ -517,7 +529,9 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     let params = Params::new(&ckpt.tensors, |name| {
         is_trainable(stage, name) && !run.freeze.iter().any(|p| name.starts_with(p.as_str()))
     })?;
-    let mut model = StageModel::build(stage, &cfg, &params)?;
+    let model = StageModel::build(stage, &cfg, &params)?;
+    let inputs = attach_feature_store(args, inputs, &model, &ckpt, &cfg, &tokenizer_file, &data)?;
+    let mut model = model;
     let mut opt = AdamW::new(params.trainable(), run.adamw)?;
     if resuming {
         opt.load(&out.join(OPTIMIZER_FILE))?;
@@ -641,11 +655,49 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         trainable_parameters: opt.parameter_count(),
         cached_frames: model.cached_frames(),
         cache_seconds: model.cache_seconds(),
+        stored_frames: inputs
+            .feature_store
+            .as_ref()
+            .map_or(0, |s| s.loaded_frames()),
         phases,
         memory_mode: stage.memory_mode(),
     };
     tracing::debug!("{}", report.summary());
     Ok(report)
+}
+
+/// `--feature-cache DIR`: the on-disk store of the frozen backbone's outputs, for the stages that
+/// cache them (another stage ignores the flag, with a warning).
+fn attach_feature_store(
+    args: &TrainArgs,
+    mut inputs: StageInputs,
+    model: &StageModel,
+    ckpt: &Checkpoint,
+    cfg: &PolicyConfig,
+    tokenizer_file: &Path,
+    data: &MultiDataset,
+) -> Result<StageInputs, TrainError> {
+    let Some(dir) = &args.feature_cache else {
+        return Ok(inputs);
+    };
+    if !model.caches_backbone_features() {
+        tracing::warn!(
+            "--feature-cache: this stage does not cache frozen backbone outputs; ignored"
+        );
+        return Ok(inputs);
+    }
+    let identity = feature_store::BackboneIdentity {
+        tensors: &ckpt.tensors,
+        config: cfg,
+        tokenizer_file,
+        dtype: inputs.cache_dtype,
+    };
+    inputs.feature_store = Some(feature_store::FeatureStore::open(
+        dir,
+        &identity,
+        data.datasets(),
+    )?);
+    Ok(inputs)
 }
 
 /// How a run feeds its losses, beside the model and the data: what `train` takes from its run
@@ -704,6 +756,7 @@ fn prepare(
         state_dropout,
         cache_dtype: cache_dtype.dtype(),
         scene,
+        feature_store: None,
     };
     Ok((cfg, data, inputs))
 }

@@ -32,6 +32,7 @@ use crate::model::memory::MemoryModule;
 use crate::model::preprocess::{rgb8_to_input, Stats};
 
 use super::cache::FrameCache;
+use super::feature_store::FeatureStore;
 use super::params::Params;
 use super::scene::{self, SceneProbe, SceneTargets, PROBE_PREFIX};
 use super::{Stage, TrainError};
@@ -79,6 +80,8 @@ pub struct StageInputs {
     pub cache_dtype: DType,
     /// The scene stage's regression targets (`None` for every other stage).
     pub scene: Option<SceneTargets>,
+    /// Where cached backbone outputs persist between runs (`--feature-cache`), if anywhere.
+    pub feature_store: Option<FeatureStore>,
 }
 
 /// One step's loss (a scalar on the autograd graph) and numbers worth logging beside it.
@@ -190,6 +193,15 @@ impl StageModel {
             StageModel::Tcl { images, .. } => images.computed_frames(),
             StageModel::Hamlet { features, .. } => features.computed_frames(),
         }
+    }
+
+    /// Whether the stage caches the frozen backbone's per-frame outputs (what
+    /// `--feature-cache` stores).
+    pub fn caches_backbone_features(&self) -> bool {
+        matches!(
+            self,
+            StageModel::CachedFrames { .. } | StageModel::Hamlet { .. }
+        )
     }
 
     /// Seconds spent filling the cache (included in the run's time).
@@ -570,7 +582,17 @@ fn cached_features(
     cache.get_or_compute(
         frames,
         |f| episode_len(data, f),
-        |chunk| backbone_features(backbone, inputs, data, chunk),
+        |chunk| match &inputs.feature_store {
+            None => backbone_features(backbone, inputs, data, chunk),
+            Some(store) => {
+                if let Some(stored) = store.load(chunk)? {
+                    return Ok(stored);
+                }
+                let computed = backbone_features(backbone, inputs, data, chunk)?;
+                store.save(chunk, &computed)?;
+                Ok(computed)
+            }
+        },
     )
 }
 
