@@ -45,7 +45,6 @@ const BACKBONE_PREFIX: &str = "backbone.";
 
 /// The on-disk feature store of one run (one backbone, one tokenizer, one cache dtype).
 pub struct FeatureStore {
-    dir: PathBuf,
     /// Per dataset of the run (in `--data` order): its directory under `dir`.
     datasets: Vec<PathBuf>,
     dtype: DType,
@@ -72,21 +71,15 @@ impl FeatureStore {
         let mut keyed = Vec::with_capacity(datasets.len());
         for d in datasets {
             let sub = dir.join(dataset_key(d.root())?);
-            fs::create_dir_all(&sub).map_err(|e| io_error(&sub, "create", e))?;
+            fs::create_dir_all(&sub).map_err(|e| io_error(&sub, e))?;
             keyed.push(sub);
         }
         tracing::info!("feature cache: {}", dir.display());
         Ok(FeatureStore {
-            dir,
             datasets: keyed,
             dtype: identity.dtype,
             loaded: Cell::new(0),
         })
-    }
-
-    /// The directory of this backbone's files.
-    pub fn dir(&self) -> &Path {
-        &self.dir
     }
 
     /// Frames read from disk so far.
@@ -144,7 +137,7 @@ impl FeatureStore {
                 tmp.display()
             ))
         })?;
-        fs::rename(&tmp, &path).map_err(|e| io_error(&path, "rename onto", e))
+        fs::rename(&tmp, &path).map_err(|e| io_error(&path, e))
     }
 }
 
@@ -191,8 +184,8 @@ pub fn backbone_key(identity: &BackboneIdentity<'_>) -> Result<String, TrainErro
     let shape = serde_json::to_string(&(&cfg.vision, &cfg.language, cfg.hamlet.moment_tokens))
         .map_err(|e| TrainError::Invalid(format!("feature cache: config: {e}")))?;
     h.update(shape.as_bytes());
-    let tokenizer = fs::read(identity.tokenizer_file)
-        .map_err(|e| io_error(identity.tokenizer_file, "read", e))?;
+    let tokenizer =
+        fs::read(identity.tokenizer_file).map_err(|e| io_error(identity.tokenizer_file, e))?;
     h.update(&(tokenizer.len() as u64).to_le_bytes());
     h.update(&tokenizer);
     let mut names: Vec<&String> = identity
@@ -220,17 +213,17 @@ pub fn dataset_key(root: &Path) -> Result<String, TrainError> {
     let mut buf = vec![0u8; 1 << 16];
     for rel in files {
         let path = root.join(&rel);
-        let mut f = fs::File::open(&path).map_err(|e| io_error(&path, "read", e))?;
+        let mut f = fs::File::open(&path).map_err(|e| io_error(&path, e))?;
         h.update(rel.to_string_lossy().as_bytes());
         h.update(&[0]);
         h.update(
             &f.metadata()
-                .map_err(|e| io_error(&path, "read", e))?
+                .map_err(|e| io_error(&path, e))?
                 .len()
                 .to_le_bytes(),
         );
         loop {
-            let n = f.read(&mut buf).map_err(|e| io_error(&path, "read", e))?;
+            let n = f.read(&mut buf).map_err(|e| io_error(&path, e))?;
             if n == 0 {
                 break;
             }
@@ -241,8 +234,8 @@ pub fn dataset_key(root: &Path) -> Result<String, TrainError> {
 }
 
 fn list_files(root: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), TrainError> {
-    for entry in fs::read_dir(dir).map_err(|e| io_error(dir, "list", e))? {
-        let path = entry.map_err(|e| io_error(dir, "list", e))?.path();
+    for entry in fs::read_dir(dir).map_err(|e| io_error(dir, e))? {
+        let path = entry.map_err(|e| io_error(dir, e))?.path();
         if path.is_dir() {
             list_files(root, &path, out)?;
         } else if let Ok(rel) = path.strip_prefix(root) {
@@ -257,9 +250,8 @@ fn short_hex(hash: &blake3::Hash) -> String {
     hash.to_hex()[..32].to_string()
 }
 
-fn io_error(path: &Path, what: &str, e: std::io::Error) -> TrainError {
-    TrainError::Invalid(format!(
-        "feature cache: cannot {what} {}: {e}",
-        path.display()
-    ))
+/// Names the flag: a failing cache directory is the user's setting, not the training data.
+/// (Not `TrainError::Io`, whose message would repeat the OS error after its source.)
+fn io_error(path: &Path, e: std::io::Error) -> TrainError {
+    TrainError::Invalid(format!("--feature-cache: {}: {e}", path.display()))
 }

@@ -529,9 +529,8 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     let params = Params::new(&ckpt.tensors, |name| {
         is_trainable(stage, name) && !run.freeze.iter().any(|p| name.starts_with(p.as_str()))
     })?;
-    let model = StageModel::build(stage, &cfg, &params)?;
+    let mut model = StageModel::build(stage, &cfg, &params)?;
     let inputs = attach_feature_store(args, inputs, &model, &ckpt, &cfg, &tokenizer_file, &data)?;
-    let mut model = model;
     let mut opt = AdamW::new(params.trainable(), run.adamw)?;
     if resuming {
         opt.load(&out.join(OPTIMIZER_FILE))?;
