@@ -248,6 +248,50 @@ fn scene_pretraining_makes_the_scene_readable_trains_the_backbone_only_and_serve
     // The probes are extra tensors: the checkpoint serves as a plain single-frame policy.
     serve_two_steps(&trained, MemoryMode::SingleFrame);
 
+    // The stage computes its normalization from --data unless --keep-stats keeps the init's
+    // (a trained policy's head was trained on its own). An init whose stats differ tells them apart.
+    let read_stats = |dir: &Path| -> serde_json::Value {
+        let text = std::fs::read_to_string(dir.join("stats.json")).expect("stats.json");
+        serde_json::from_str(&text).expect("stats json")
+    };
+    let shifted = tmp.path().join("init-shifted-stats");
+    Checkpoint::load(&init)
+        .expect("load init")
+        .save(&shifted)
+        .expect("copy init");
+    let mut stats = read_stats(&shifted);
+    stats["action"]["mean"][0] = serde_json::json!(0.75);
+    std::fs::write(shifted.join("stats.json"), stats.to_string()).expect("write stats");
+    for keep in [true, false] {
+        let mut a = args(
+            &data,
+            tmp.path().join(format!("scene-keep-{keep}")),
+            1,
+            8,
+            1e-3,
+        );
+        a.init = Some(shifted.clone());
+        a.keep_stats = keep;
+        train(Stage::Scene, &a).expect("train scene");
+        let mean0 = read_stats(&a.out)["action"]["mean"][0]
+            .as_f64()
+            .expect("a number");
+        assert_eq!(
+            mean0 == 0.75,
+            keep,
+            "--keep-stats {keep}: action mean[0] {mean0}"
+        );
+    }
+    let mut a = args(&data, tmp.path().join("scene-keep-no-init"), 1, 8, 1e-3);
+    a.keep_stats = true;
+    let err = train(Stage::Scene, &a)
+        .expect_err("nothing to keep")
+        .to_string();
+    assert!(
+        err.contains("--keep-stats") && err.contains("--init"),
+        "{err}"
+    );
+
     // Data without the simulator's scene vector is named.
     let plain = tmp.path().join("plain");
     let mut e = synthetic_episode("pick the cube", 24, 0.0);
@@ -499,6 +543,18 @@ fn mistakes_are_named() {
         err.contains("tokenizer.json") && err.contains("juggle"),
         "{err}"
     );
+
+    // As the binary prints it (`{:#}`, the whole chain): the file once, the OS error once.
+    let mut e = args(&data, tmp.path().join("no-config-run"), 2, 4, 1e-3);
+    let missing = tmp.path().join("no-such-config.json");
+    e.config = missing.display().to_string();
+    let err = format!(
+        "{:#}",
+        anyhow::Error::from(train(Stage::Base, &e).unwrap_err())
+    );
+    assert!(err.contains("no-such-config.json"), "{err}");
+    let os_error = std::fs::read(&missing).unwrap_err().to_string();
+    assert_eq!(err.matches(&os_error).count(), 1, "{err}");
 }
 
 /// Steps per second of every stage on hamlet-tiny at batch 16 (printed, not asserted).

@@ -432,7 +432,7 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DataError
     serde_json::from_str(&text).map_err(|source| DataError::Json {
         path: path.into(),
         line: None,
-        source,
+        cause: source,
     })
 }
 
@@ -447,7 +447,7 @@ fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<(usize,
         let v = serde_json::from_str(line).map_err(|source| DataError::Json {
             path: path.into(),
             line: Some(i + 1),
-            source,
+            cause: source,
         })?;
         out.push((i + 1, v));
     }
@@ -464,7 +464,7 @@ fn read_text(path: &Path) -> Result<String, DataError> {
         } else {
             DataError::Io {
                 path: path.into(),
-                source,
+                cause: source,
             }
         }
     })
@@ -531,14 +531,14 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
         } else {
             DataError::Io {
                 path: file.into(),
-                source,
+                cause: source,
             }
         }
     })?;
     let builder =
         ParquetRecordBatchReaderBuilder::try_new(f).map_err(|source| DataError::Parquet {
             path: file.into(),
-            source,
+            cause: source,
         })?;
     let schema = builder.schema().clone();
     let col_err = |column: &str, problem: String| DataError::Column {
@@ -599,7 +599,7 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
 
     let reader = builder.build().map_err(|source| DataError::Parquet {
         path: file.into(),
-        source,
+        cause: source,
     })?;
     let n_cams = layout.cameras.len();
     let mut ep = Episode {
@@ -620,7 +620,7 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
     for batch in reader {
         let batch = batch.map_err(|source| DataError::Arrow {
             path: file.into(),
-            source,
+            cause: source,
         })?;
         let row0 = ep.len;
         let cell = |row: usize, column: &str, problem: String| DataError::Cell {
@@ -901,7 +901,7 @@ pub mod writer {
     fn io(path: &Path) -> impl Fn(std::io::Error) -> DataError + '_ {
         move |source| DataError::Io {
             path: path.into(),
-            source,
+            cause: source,
         }
     }
 
@@ -1062,7 +1062,7 @@ pub mod writer {
         columns.push((TASK_INDEX.into(), ints(&|_| task_index)));
         RecordBatch::try_from_iter(columns).map_err(|source| DataError::Arrow {
             path: "<episode batch>".into(),
-            source,
+            cause: source,
         })
     }
 
@@ -1103,7 +1103,7 @@ pub mod writer {
             .build();
         let pq = |source| DataError::Parquet {
             path: path.into(),
-            source,
+            cause: source,
         };
         let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(pq)?;
         w.write(batch).map_err(pq)?;

@@ -31,16 +31,16 @@ pub use stats::{compute_stats, feature_stats};
 pub enum DataError {
     #[error("{}: {problem}", path.display())]
     Missing { path: PathBuf, problem: String },
-    #[error("{}: cannot read: {source}", path.display())]
+    #[error("{}: cannot read: {cause}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
-    #[error("{}{}: cannot parse: {source}", path.display(), line.map(|l| format!(" line {l}")).unwrap_or_default())]
+    #[error("{}{}: cannot parse: {cause}", path.display(), line.map(|l| format!(" line {l}")).unwrap_or_default())]
     Json {
         path: PathBuf,
         line: Option<usize>,
-        source: serde_json::Error,
+        cause: serde_json::Error,
     },
     /// A field of a meta file has a value this reader cannot use.
     #[error("{}: {field}: {problem}", path.display())]
@@ -51,15 +51,15 @@ pub enum DataError {
     },
     #[error("{}: feature {feature:?} has dtype \"video\": video features are not supported yet (record frames with dtype \"image\", PNG bytes in the parquet files)", path.display())]
     VideoUnsupported { path: PathBuf, feature: String },
-    #[error("{}: cannot read parquet: {source}", path.display())]
+    #[error("{}: cannot read parquet: {cause}", path.display())]
     Parquet {
         path: PathBuf,
-        source: parquet::errors::ParquetError,
+        cause: parquet::errors::ParquetError,
     },
-    #[error("{}: cannot decode parquet record batch: {source}", path.display())]
+    #[error("{}: cannot decode parquet record batch: {cause}", path.display())]
     Arrow {
         path: PathBuf,
-        source: arrow_schema::ArrowError,
+        cause: arrow_schema::ArrowError,
     },
     /// A whole column is missing or has the wrong type.
     #[error("{}: column {column:?}: {problem}", path.display())]

@@ -42,11 +42,8 @@ pub enum PreprocessError {
         index: usize,
         value: f32,
     },
-    #[error("cannot read {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("cannot read {path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
 }
 
 /// HWC uint8 RGB → HWC f32 in 0..1 at `target`×`target`, the layout the backbone takes
@@ -206,7 +203,7 @@ impl Stats {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|source| PreprocessError::Io {
             path: path.display().to_string(),
-            source,
+            cause: source,
         })?;
         Self::from_json(&text)
     }

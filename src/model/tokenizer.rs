@@ -39,11 +39,8 @@ pub enum TokenizerError {
     },
     #[error("cannot build a vocabulary: the instructions contain no words")]
     NoWords,
-    #[error("cannot read tokenizer file {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("cannot read tokenizer file {path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     #[error("invalid tokenizer.json: {0}")]
     Parse(String),
     #[error("tokenizer failed on {text:?}: {message}")]
@@ -102,7 +99,7 @@ impl InstructionTokenizer {
         let path = path.as_ref();
         let bytes = std::fs::read(path).map_err(|source| TokenizerError::Io {
             path: path.display().to_string(),
-            source,
+            cause: source,
         })?;
         Self::from_json_bytes(&bytes)
     }
@@ -233,12 +230,12 @@ mod tests {
         }
         let dir = tempfile::tempdir().map_err(|source| TokenizerError::Io {
             path: "tempdir".into(),
-            source,
+            cause: source,
         })?;
         let path = dir.path().join("tokenizer.json");
         std::fs::write(&path, &json).map_err(|source| TokenizerError::Io {
             path: "write".into(),
-            source,
+            cause: source,
         })?;
         assert_eq!(
             InstructionTokenizer::from_file(&path)?.encode("stack")?,

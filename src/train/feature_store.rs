@@ -251,7 +251,6 @@ fn short_hex(hash: &blake3::Hash) -> String {
 }
 
 /// Names the flag: a failing cache directory is the user's setting, not the training data.
-/// (Not `TrainError::Io`, whose message would repeat the OS error after its source.)
 fn io_error(path: &Path, e: std::io::Error) -> TrainError {
     TrainError::Invalid(format!("--feature-cache: {}: {e}", path.display()))
 }

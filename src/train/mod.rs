@@ -150,15 +150,15 @@ pub enum TrainError {
     Model(#[from] candle_core::Error),
     #[error(transparent)]
     Optim(#[from] OptimError),
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Tokenizer {
         path: PathBuf,
-        source: TokenizerError,
+        cause: TokenizerError,
     },
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{}: {message}", path.display())]
     State { path: PathBuf, message: String },
@@ -193,6 +193,12 @@ pub struct TrainArgs {
     /// Model configuration of a base run without --init: `tiny` (hamlet-tiny) or a config.json.
     #[arg(long, env = "HAMLET_TRAIN_CONFIG", default_value = "tiny")]
     pub config: String,
+    /// scene and base with --init: keep the init checkpoint's normalization (`stats.json`)
+    /// instead of computing it from --data. For fine-tuning a trained policy on other data: its
+    /// action head and memory were trained on the init's normalization, and every later stage
+    /// inherits this one. (tcl, hamlet and multiframe always keep the init's.)
+    #[arg(long, env = "HAMLET_TRAIN_KEEP_STATS")]
+    pub keep_stats: bool,
     /// Optimizer steps in total [default: 2000].
     #[arg(long, env = "HAMLET_TRAIN_STEPS")]
     pub steps: Option<u64>,
@@ -270,6 +276,7 @@ impl TrainArgs {
             out,
             init: None,
             config: "tiny".into(),
+            keep_stats: false,
             steps: None,
             batch: None,
             lr: None,
@@ -347,7 +354,7 @@ impl TrainerState {
         let path = dir.join(TRAINER_STATE_FILE);
         let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io {
             path: path.clone(),
-            source,
+            cause: source,
         })?;
         serde_json::from_str(&text).map_err(|e| TrainError::State {
             path,
@@ -743,7 +750,7 @@ fn prepare(
             .encode(&text)
             .map_err(|source| TrainError::Tokenizer {
                 path: tokenizer_file.to_path_buf(),
-                source,
+                cause: source,
             })?;
         tokens.insert(text, ids);
     }
@@ -854,7 +861,12 @@ fn fresh_run(
             ckpt.config.embodiment.instructions.push(text.clone());
         }
     }
-    if matches!(stage, Stage::Base | Stage::Scene) {
+    if args.keep_stats && args.init.is_none() {
+        return Err(TrainError::Invalid(
+            "--keep-stats keeps the normalization of the --init checkpoint: pass --init DIR".into(),
+        ));
+    }
+    if matches!(stage, Stage::Base | Stage::Scene) && !args.keep_stats {
         // Stage 0 defines the normalization every later stage inherits.
         ckpt.stats = crate::data::compute_stats(datasets)?;
     }
@@ -914,7 +926,7 @@ fn load_config(spec: &str) -> Result<PolicyConfig, TrainError> {
     let path = PathBuf::from(spec);
     let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io {
         path: path.clone(),
-        source,
+        cause: source,
     })?;
     serde_json::from_str(&text).map_err(|e| TrainError::State {
         path,
@@ -1117,7 +1129,10 @@ impl Trainer {
         let staging = self.out.join(".saving");
         let io = |path: &Path| {
             let path = path.to_path_buf();
-            move |source| TrainError::Io { path, source }
+            move |source| TrainError::Io {
+                path,
+                cause: source,
+            }
         };
         std::fs::create_dir_all(&staging).map_err(io(&staging))?;
         let mut ckpt = self.ckpt.clone();
