@@ -429,10 +429,10 @@ fn image_shape(f: &Feature) -> Option<(u32, u32, usize)> {
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DataError> {
     let text = read_text(path)?;
-    serde_json::from_str(&text).map_err(|source| DataError::Json {
+    serde_json::from_str(&text).map_err(|cause| DataError::Json {
         path: path.into(),
         line: None,
-        cause: source,
+        cause,
     })
 }
 
@@ -444,10 +444,10 @@ fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<(usize,
         if line.trim().is_empty() {
             continue;
         }
-        let v = serde_json::from_str(line).map_err(|source| DataError::Json {
+        let v = serde_json::from_str(line).map_err(|cause| DataError::Json {
             path: path.into(),
             line: Some(i + 1),
-            cause: source,
+            cause,
         })?;
         out.push((i + 1, v));
     }
@@ -455,8 +455,8 @@ fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<(usize,
 }
 
 fn read_text(path: &Path) -> Result<String, DataError> {
-    std::fs::read_to_string(path).map_err(|source| {
-        if source.kind() == std::io::ErrorKind::NotFound {
+    std::fs::read_to_string(path).map_err(|cause| {
+        if cause.kind() == std::io::ErrorKind::NotFound {
             DataError::Missing {
                 path: path.into(),
                 problem: "file not found (required by the LeRobot v2.1 layout)".into(),
@@ -464,7 +464,7 @@ fn read_text(path: &Path) -> Result<String, DataError> {
         } else {
             DataError::Io {
                 path: path.into(),
-                cause: source,
+                cause,
             }
         }
     })
@@ -522,8 +522,8 @@ struct Layout<'a> {
 }
 
 fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Episode, DataError> {
-    let f = File::open(file).map_err(|source| {
-        if source.kind() == std::io::ErrorKind::NotFound {
+    let f = File::open(file).map_err(|cause| {
+        if cause.kind() == std::io::ErrorKind::NotFound {
             DataError::Missing {
                 path: file.into(),
                 problem: format!("parquet file of episode {} not found", listed.episode_index),
@@ -531,14 +531,14 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
         } else {
             DataError::Io {
                 path: file.into(),
-                cause: source,
+                cause,
             }
         }
     })?;
     let builder =
-        ParquetRecordBatchReaderBuilder::try_new(f).map_err(|source| DataError::Parquet {
+        ParquetRecordBatchReaderBuilder::try_new(f).map_err(|cause| DataError::Parquet {
             path: file.into(),
-            cause: source,
+            cause,
         })?;
     let schema = builder.schema().clone();
     let col_err = |column: &str, problem: String| DataError::Column {
@@ -597,9 +597,9 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
         }
     }
 
-    let reader = builder.build().map_err(|source| DataError::Parquet {
+    let reader = builder.build().map_err(|cause| DataError::Parquet {
         path: file.into(),
-        cause: source,
+        cause,
     })?;
     let n_cams = layout.cameras.len();
     let mut ep = Episode {
@@ -618,9 +618,9 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
         images: vec![Vec::with_capacity(listed.length); n_cams],
     };
     for batch in reader {
-        let batch = batch.map_err(|source| DataError::Arrow {
+        let batch = batch.map_err(|cause| DataError::Arrow {
             path: file.into(),
-            cause: source,
+            cause,
         })?;
         let row0 = ep.len;
         let cell = |row: usize, column: &str, problem: String| DataError::Cell {
@@ -899,9 +899,9 @@ pub mod writer {
     }
 
     fn io(path: &Path) -> impl Fn(std::io::Error) -> DataError + '_ {
-        move |source| DataError::Io {
+        move |cause| DataError::Io {
             path: path.into(),
-            cause: source,
+            cause,
         }
     }
 
@@ -1060,9 +1060,9 @@ pub mod writer {
         columns.push((EPISODE_INDEX.into(), ints(&|_| episode_index)));
         columns.push((INDEX.into(), ints(&|i| first_index + i)));
         columns.push((TASK_INDEX.into(), ints(&|_| task_index)));
-        RecordBatch::try_from_iter(columns).map_err(|source| DataError::Arrow {
+        RecordBatch::try_from_iter(columns).map_err(|cause| DataError::Arrow {
             path: "<episode batch>".into(),
-            cause: source,
+            cause,
         })
     }
 
@@ -1101,9 +1101,9 @@ pub mod writer {
         let props = WriterProperties::builder()
             .set_compression(Compression::SNAPPY)
             .build();
-        let pq = |source| DataError::Parquet {
+        let pq = |cause| DataError::Parquet {
             path: path.into(),
-            cause: source,
+            cause,
         };
         let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(pq)?;
         w.write(batch).map_err(pq)?;

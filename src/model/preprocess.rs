@@ -201,9 +201,9 @@ impl Stats {
 
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, PreprocessError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| PreprocessError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| PreprocessError::Io {
             path: path.display().to_string(),
-            cause: source,
+            cause,
         })?;
         Self::from_json(&text)
     }

@@ -97,9 +97,9 @@ impl InstructionTokenizer {
 
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, TokenizerError> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|source| TokenizerError::Io {
+        let bytes = std::fs::read(path).map_err(|cause| TokenizerError::Io {
             path: path.display().to_string(),
-            cause: source,
+            cause,
         })?;
         Self::from_json_bytes(&bytes)
     }
@@ -228,14 +228,14 @@ mod tests {
         for text in INSTRUCTIONS {
             assert_eq!(back.encode(text)?, tok.encode(text)?);
         }
-        let dir = tempfile::tempdir().map_err(|source| TokenizerError::Io {
+        let dir = tempfile::tempdir().map_err(|cause| TokenizerError::Io {
             path: "tempdir".into(),
-            cause: source,
+            cause,
         })?;
         let path = dir.path().join("tokenizer.json");
-        std::fs::write(&path, &json).map_err(|source| TokenizerError::Io {
+        std::fs::write(&path, &json).map_err(|cause| TokenizerError::Io {
             path: "write".into(),
-            cause: source,
+            cause,
         })?;
         assert_eq!(
             InstructionTokenizer::from_file(&path)?.encode("stack")?,

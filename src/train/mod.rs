@@ -352,9 +352,9 @@ pub struct TrainerState {
 impl TrainerState {
     pub fn load(dir: &Path) -> Result<Self, TrainError> {
         let path = dir.join(TRAINER_STATE_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io {
+        let text = std::fs::read_to_string(&path).map_err(|cause| TrainError::Io {
             path: path.clone(),
-            cause: source,
+            cause,
         })?;
         serde_json::from_str(&text).map_err(|e| TrainError::State {
             path,
@@ -748,9 +748,9 @@ fn prepare(
         let ids = ckpt
             .tokenizer
             .encode(&text)
-            .map_err(|source| TrainError::Tokenizer {
+            .map_err(|cause| TrainError::Tokenizer {
                 path: tokenizer_file.to_path_buf(),
-                cause: source,
+                cause,
             })?;
         tokens.insert(text, ids);
     }
@@ -924,9 +924,9 @@ fn load_config(spec: &str) -> Result<PolicyConfig, TrainError> {
         return Ok(PolicyConfig::tiny());
     }
     let path = PathBuf::from(spec);
-    let text = std::fs::read_to_string(&path).map_err(|source| TrainError::Io {
+    let text = std::fs::read_to_string(&path).map_err(|cause| TrainError::Io {
         path: path.clone(),
-        cause: source,
+        cause,
     })?;
     serde_json::from_str(&text).map_err(|e| TrainError::State {
         path,
@@ -1129,10 +1129,7 @@ impl Trainer {
         let staging = self.out.join(".saving");
         let io = |path: &Path| {
             let path = path.to_path_buf();
-            move |source| TrainError::Io {
-                path,
-                cause: source,
-            }
+            move |cause| TrainError::Io { path, cause }
         };
         std::fs::create_dir_all(&staging).map_err(io(&staging))?;
         let mut ckpt = self.ckpt.clone();
