@@ -314,6 +314,86 @@ fn scene_pretraining_makes_the_scene_readable_trains_the_backbone_only_and_serve
     );
 }
 
+/// Names the synthetic datasets' scene vector and state in `meta/info.json`, as
+/// `hamlet_sim.record` does (the writer leaves them null).
+fn name_scene_features(dir: &Path, env: &[&str], state: &[&str]) {
+    let path = dir.join("meta/info.json");
+    let mut info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("info.json")).expect("json");
+    info["features"]["observation.environment_state"]["names"] = serde_json::json!(env);
+    info["features"]["observation.state"]["names"] = serde_json::json!(state);
+    std::fs::write(&path, info.to_string()).expect("write info.json");
+}
+
+#[test]
+fn scene_gripper_offsets_widen_the_probe_train_and_are_checked() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let scene_args = |name: &str, steps: u64, radius: f64| {
+        let mut a = args(&data, tmp.path().join(name), steps, 8, 3e-3);
+        a.init = Some(init.clone());
+        a.checkpoint_every = 0;
+        a.gripper_offsets = Some(radius);
+        a
+    };
+    // Without names there is no pair to take an offset of: the error says what is missing.
+    let err = train(Stage::Scene, &scene_args("unnamed", 1, 0.5))
+        .expect_err("no names")
+        .to_string();
+    assert!(
+        err.contains("--gripper-offsets") && err.contains("P.x"),
+        "{err}"
+    );
+    for d in &data {
+        name_scene_features(d, &["cube.x", "cube.y"], &["x", "y", "z", "gripper"]);
+    }
+    // One object: [environment_state ‖ state ‖ offset] = 2 + 4 + 2 values.
+    let (one, trained) = (
+        scene_args("offsets-1", 1, 0.5),
+        scene_args("offsets-80", 80, 0.5),
+    );
+    train(Stage::Scene, &one).expect("train scene 1 step");
+    train(Stage::Scene, &trained).expect("train scene");
+    let t = tensors(&trained.out);
+    assert_eq!(t["scene_probe.moments.bias"].dims(), [8]);
+    assert_eq!(
+        TrainerState::load(&trained.out)
+            .expect("state")
+            .run
+            .gripper_offsets,
+        0.5
+    );
+    // evaluate() takes the radius from the run: the same 8 targets, and the error falls.
+    let before = evaluate(Stage::Scene, &one.out, &data, 4, 8, 99).expect("eval one step");
+    let after = evaluate(Stage::Scene, &trained.out, &data, 4, 8, 99).expect("eval trained");
+    assert!(
+        after.loss < 0.5 * before.loss,
+        "scene loss {} → {}",
+        before.loss,
+        after.loss
+    );
+    // Resuming with another radius would train another target.
+    let mut resumed = scene_args("offsets-80", 80, 0.25);
+    resumed.resume = true;
+    let err = train(Stage::Scene, &resumed)
+        .expect_err("radius changed")
+        .to_string();
+    assert!(err.contains("gripper-offsets"), "{err}");
+    // Only the scene stage has the target, and a radius is ≥ 0.
+    let mut a = scene_args("offsets-hamlet", 1, 0.5);
+    let err = train(Stage::Hamlet, &a)
+        .expect_err("not a scene run")
+        .to_string();
+    assert!(
+        err.contains("--gripper-offsets") && err.contains("scene"),
+        "{err}"
+    );
+    a.gripper_offsets = Some(-1.0);
+    let err = train(Stage::Scene, &a).expect_err("negative").to_string();
+    assert!(err.contains("--gripper-offsets -1"), "{err}");
+}
+
 #[test]
 fn hamlet_trains_memory_and_head_only_and_serves_with_memory() {
     let tmp = tempfile::tempdir().expect("tempdir");

@@ -248,6 +248,11 @@ pub struct TrainArgs {
     /// the only source of where to go on those samples [default: 0].
     #[arg(long, env = "HAMLET_TRAIN_STATE_DROPOUT")]
     pub state_dropout: Option<f64>,
+    /// scene: also regress every object's and site's offset from the gripper (the scene
+    /// vector's `P.x`, `P.y` minus the state's `x`, `y`), clipped to ±R table units: the near
+    /// field the wrist camera shows, which a grasp needs to within 0.025 [default: 0, off].
+    #[arg(long, env = "HAMLET_TRAIN_GRIPPER_OFFSETS", value_name = "R")]
+    pub gripper_offsets: Option<f64>,
     /// Dtype of the frozen backbone's per-frame outputs cached by the hamlet stage and by base
     /// with `--freeze backbone.`: f16 or bf16 halve the cache, the run's largest memory use
     /// (about 25 KB per frame in f32 for hamlet-tiny) [default: f32].
@@ -291,6 +296,7 @@ impl TrainArgs {
             resume: false,
             freeze: Vec::new(),
             state_dropout: None,
+            gripper_offsets: None,
             cache_dtype: None,
             feature_cache: None,
             threads: None,
@@ -319,6 +325,9 @@ pub struct RunConfig {
     /// `--state-dropout` (0 when absent: runs saved before it existed had none).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub state_dropout: f64,
+    /// `--gripper-offsets` (0 when absent: runs saved before it existed had none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub gripper_offsets: f64,
     /// `--cache-dtype` (f32 when absent: runs saved before it existed cached in f32).
     #[serde(default, skip_serializing_if = "CacheDtype::is_f32")]
     pub cache_dtype: CacheDtype,
@@ -517,6 +526,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         Feeding {
             seed: run.seed,
             state_dropout: run.state_dropout,
+            gripper_offsets: run.gripper_offsets,
             cache_dtype: run.cache_dtype,
         },
         &tokenizer_file,
@@ -711,6 +721,7 @@ fn attach_feature_store(
 struct Feeding {
     seed: u64,
     state_dropout: f64,
+    gripper_offsets: f64,
     cache_dtype: CacheDtype,
 }
 
@@ -726,6 +737,7 @@ fn prepare(
     let Feeding {
         seed,
         state_dropout,
+        gripper_offsets,
         cache_dtype,
     } = feeding;
     let mut cfg = ckpt.config.clone();
@@ -738,7 +750,10 @@ fn prepare(
         sample_cfg.history_length = 1;
     }
     let scene = if stage == Stage::Scene {
-        Some(scene::SceneTargets::from_datasets(&datasets)?)
+        Some(scene::SceneTargets::from_datasets(
+            &datasets,
+            gripper_offsets as f32,
+        )?)
     } else {
         None
     };
@@ -765,6 +780,12 @@ fn prepare(
         feature_store: None,
     };
     Ok((cfg, data, inputs))
+}
+
+/// The `--gripper-offsets` radius a checkpoint directory was trained with: its run's
+/// `trainer_state.json`, when it has one (a run's output directory), else 0.
+fn trained_gripper_offsets(checkpoint: &Path) -> f64 {
+    TrainerState::load(checkpoint).map_or(0.0, |s| s.run.gripper_offsets)
 }
 
 /// The stage's loss of a checkpoint on fixed batches, nothing trained: steps `0..batches` of a
@@ -799,6 +820,7 @@ pub fn evaluate(
         Feeding {
             seed,
             state_dropout: 0.0, // the loss as served: the state always given
+            gripper_offsets: trained_gripper_offsets(checkpoint),
             cache_dtype: CacheDtype::F32,
         },
         &checkpoint.join("tokenizer.json"),
@@ -870,8 +892,19 @@ fn fresh_run(
         // Stage 0 defines the normalization every later stage inherits.
         ckpt.stats = crate::data::compute_stats(datasets)?;
     }
+    let gripper_offsets = args.gripper_offsets.unwrap_or(0.0);
+    if !(gripper_offsets.is_finite() && gripper_offsets >= 0.0) {
+        return Err(TrainError::Invalid(format!(
+            "--gripper-offsets {gripper_offsets} is not a radius ≥ 0 (table units)"
+        )));
+    }
+    if gripper_offsets > 0.0 && stage != Stage::Scene {
+        return Err(TrainError::Invalid(format!(
+            "--gripper-offsets is a target of the scene stage; {stage} has no scene probe"
+        )));
+    }
     let scene_out = if stage == Stage::Scene {
-        scene::scene_dim(datasets)? + ckpt.config.embodiment.state_dim
+        scene::target_width(datasets, gripper_offsets as f32)?
     } else {
         0
     };
@@ -897,6 +930,7 @@ fn fresh_run(
         init: args.init.clone(),
         freeze: args.freeze.clone(),
         state_dropout: args.state_dropout.unwrap_or(0.0),
+        gripper_offsets,
         cache_dtype: args.cache_dtype.unwrap_or_default(),
     };
     if !(0.0..1.0).contains(&run.state_dropout) {
@@ -1048,6 +1082,11 @@ fn check_resume(
         "state-dropout",
         args.state_dropout.map(|v| v.to_string()),
         run.state_dropout.to_string(),
+    );
+    check(
+        "gripper-offsets",
+        args.gripper_offsets.map(|v| v.to_string()),
+        run.gripper_offsets.to_string(),
     );
     check(
         "cache-dtype",

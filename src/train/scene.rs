@@ -22,6 +22,7 @@
 use candle_core::{Device, Tensor, D};
 use candle_nn::{Module, VarBuilder};
 
+use crate::data::lerobot::{ENV_STATE, STATE};
 use crate::data::{FrameRef, LeRobotDataset, MultiDataset};
 use crate::model::backbone::Backbone;
 use crate::model::nn::Linear;
@@ -34,28 +35,127 @@ pub const PROBE_PREFIX: &str = "scene_probe.";
 /// Targets below this spread are held constant by the data: not scaled up into noise.
 const MIN_STD: f32 = 1e-3;
 
-/// Per-dimension normalization of the regression target `[environment_state ‖ state]`.
+/// The gripper-relative part of the scene target (`hamlet train scene --gripper-offsets R`):
+/// for every object and site of the scene vector (a pair of names `P.x`, `P.y`), its offset from
+/// the gripper (the state's `x`, `y`), clipped to ±`radius`.
+///
+/// Why: the absolute targets are read from the table camera, where a cube is five pixels wide,
+/// and the offset a grasp needs (within 0.025) is then the difference of two such readings.
+/// The wrist camera shows that offset directly and large, but only near the object; clipping
+/// keeps the far field, where the wrist camera sees nothing, from dominating the loss.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GripperOffsets {
+    pub radius: f32,
+    /// Environment-state indices of each object's or site's `x` and `y`.
+    pub pairs: Vec<(usize, usize)>,
+    /// State indices of the gripper's `x` and `y`.
+    pub gripper: (usize, usize),
+}
+
+impl GripperOffsets {
+    /// The pairs named in the first dataset's `meta/info.json` (every dataset of a scene run has
+    /// one environment-state width; the names are the recorder's, `object0.x` …).
+    pub fn from_names(datasets: &[LeRobotDataset], radius: f32) -> Result<Self, TrainError> {
+        let d = datasets
+            .first()
+            .ok_or_else(|| TrainError::Invalid("no datasets".into()))?;
+        let names = |key: &str| -> Vec<String> {
+            d.features()
+                .get(key)
+                .and_then(|f| f.names.as_array().cloned())
+                .unwrap_or_default()
+                .into_iter()
+                .map(|v| v.as_str().unwrap_or_default().to_string())
+                .collect()
+        };
+        let env = names(ENV_STATE);
+        let pairs: Vec<(usize, usize)> = env
+            .iter()
+            .enumerate()
+            .filter_map(|(i, n)| {
+                let prefix = n.strip_suffix(".x")?;
+                let j = env.iter().position(|m| *m == format!("{prefix}.y"))?;
+                Some((i, j))
+            })
+            .collect();
+        if pairs.is_empty() {
+            return Err(TrainError::Invalid(format!(
+                "{}: --gripper-offsets needs `{ENV_STATE}` names of the form `P.x`, `P.y` \
+                 (found {env:?})",
+                d.root().display()
+            )));
+        }
+        let state = names(STATE);
+        let at = |n: &str| state.iter().position(|m| m == n);
+        let gripper = at("x").zip(at("y")).ok_or_else(|| {
+            TrainError::Invalid(format!(
+                "{}: --gripper-offsets needs `{STATE}` names `x` and `y` (found {state:?})",
+                d.root().display()
+            ))
+        })?;
+        Ok(GripperOffsets {
+            radius,
+            pairs,
+            gripper,
+        })
+    }
+
+    /// 2 values per pair; a slot the task does not use (x = y = 0) gives zeros.
+    fn push(&self, env: &[f32], state: &[f32], out: &mut Vec<f32>) {
+        let (gx, gy) = (state[self.gripper.0], state[self.gripper.1]);
+        for &(i, j) in &self.pairs {
+            if env[i] == 0.0 && env[j] == 0.0 {
+                out.extend([0.0, 0.0]);
+            } else {
+                let clip = |v: f32| v.clamp(-self.radius, self.radius);
+                out.extend([clip(env[i] - gx), clip(env[j] - gy)]);
+            }
+        }
+    }
+}
+
+/// Per-dimension normalization of the regression target
+/// `[environment_state ‖ state ‖ gripper offsets]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneTargets {
     pub env_state_dim: usize,
     pub state_dim: usize,
+    pub offsets: Option<GripperOffsets>,
     pub mean: Vec<f32>,
     pub std: Vec<f32>,
 }
 
 impl SceneTargets {
     /// Statistics over every frame of `datasets`, which must all carry an environment state of
-    /// one width.
-    pub fn from_datasets(datasets: &[LeRobotDataset]) -> Result<Self, TrainError> {
+    /// one width. `offset_radius` > 0 adds the gripper offsets ([`GripperOffsets`]).
+    pub fn from_datasets(
+        datasets: &[LeRobotDataset],
+        offset_radius: f32,
+    ) -> Result<Self, TrainError> {
         let env_state_dim = scene_dim(datasets)?;
         let state_dim = datasets.first().map_or(0, |d| d.state_dim());
-        let dim = env_state_dim + state_dim;
+        let offsets = (offset_radius > 0.0)
+            .then(|| GripperOffsets::from_names(datasets, offset_radius))
+            .transpose()?;
+        let mut targets = SceneTargets {
+            env_state_dim,
+            state_dim,
+            offsets,
+            mean: Vec::new(),
+            std: Vec::new(),
+        };
+        let dim = targets.dim();
         let (mut sum, mut sq, mut n) = (vec![0f64; dim], vec![0f64; dim], 0f64);
+        let mut row = Vec::with_capacity(dim);
         for d in datasets {
             for e in d.episodes() {
                 for f in 0..e.len() {
-                    let row = e.env_state(f).unwrap_or(&[]).iter().chain(e.state(f));
-                    for (j, &v) in row.enumerate() {
+                    targets.raw_row(
+                        e.env_state(f).ok_or_else(|| no_scene(d))?,
+                        e.state(f),
+                        &mut row,
+                    );
+                    for (j, &v) in row.iter().enumerate() {
                         sum[j] += v as f64;
                         sq[j] += (v as f64) * (v as f64);
                     }
@@ -68,22 +168,27 @@ impl SceneTargets {
                 "scene pretraining: the datasets hold no frames".into(),
             ));
         }
-        let mean: Vec<f32> = sum.iter().map(|s| (s / n) as f32).collect();
-        let std = sq
+        targets.mean = sum.iter().map(|s| (s / n) as f32).collect();
+        targets.std = sq
             .iter()
-            .zip(&mean)
+            .zip(&targets.mean)
             .map(|(q, &m)| ((q / n - (m as f64).powi(2)).max(0.0).sqrt() as f32).max(MIN_STD))
             .collect();
-        Ok(SceneTargets {
-            env_state_dim,
-            state_dim,
-            mean,
-            std,
-        })
+        Ok(targets)
     }
 
     pub fn dim(&self) -> usize {
-        self.env_state_dim + self.state_dim
+        self.env_state_dim + self.state_dim + self.offsets.as_ref().map_or(0, |o| 2 * o.pairs.len())
+    }
+
+    /// The unnormalized target of one frame, into `out` (cleared first).
+    fn raw_row(&self, env: &[f32], state: &[f32], out: &mut Vec<f32>) {
+        out.clear();
+        out.extend_from_slice(env);
+        out.extend_from_slice(state);
+        if let Some(o) = &self.offsets {
+            o.push(env, state, out);
+        }
     }
 
     /// The normalized target of one frame.
@@ -105,9 +210,10 @@ impl SceneTargets {
                 ))
             })?;
         let env = e.env_state(f.frame).ok_or_else(|| no_scene(d))?;
-        Ok(env
+        let mut row = Vec::with_capacity(self.dim());
+        self.raw_row(env, e.state(f.frame), &mut row);
+        Ok(row
             .iter()
-            .chain(e.state(f.frame))
             .zip(self.mean.iter().zip(&self.std))
             .map(|(&v, (&m, &s))| (v - m) / s)
             .collect())
@@ -140,6 +246,18 @@ pub fn scene_dim(datasets: &[LeRobotDataset]) -> Result<usize, TrainError> {
         }
     }
     dim.ok_or_else(|| TrainError::Invalid("no datasets".into()))
+}
+
+/// The width of the scene target of `datasets` (what the probes are made for).
+pub fn target_width(datasets: &[LeRobotDataset], offset_radius: f32) -> Result<usize, TrainError> {
+    let base = scene_dim(datasets)? + datasets.first().map_or(0, |d| d.state_dim());
+    Ok(if offset_radius > 0.0 {
+        base + 2 * GripperOffsets::from_names(datasets, offset_radius)?
+            .pairs
+            .len()
+    } else {
+        base
+    })
 }
 
 /// The two linear read-outs of the backbone's output.
@@ -212,4 +330,28 @@ pub fn group_loss(
         moments_sse,
         images_sse,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offsets_are_clipped_and_unused_slots_are_zero() {
+        let o = GripperOffsets {
+            radius: 0.1,
+            pairs: vec![(0, 1), (2, 3), (4, 5)],
+            gripper: (0, 1),
+        };
+        // A near object, a far one, and a slot the task leaves at (0, 0).
+        let env = [0.53, 0.48, 0.9, 0.2, 0.0, 0.0];
+        let state = [0.5, 0.5, 0.3, 1.0];
+        let mut out = Vec::new();
+        o.push(&env, &state, &mut out);
+        let want = [0.03, -0.02, 0.1, -0.1, 0.0, 0.0];
+        assert_eq!(out.len(), want.len());
+        for (got, want) in out.iter().zip(want) {
+            assert!((got - want).abs() < 1e-6, "{out:?}");
+        }
+    }
 }

@@ -18,6 +18,7 @@ scene``): this asks whether the information is there for the action head to read
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -29,7 +30,7 @@ import hamlet_sim
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from linear_probe import load_safetensors, reference  # noqa: E402
 
-LAYOUTS, TRAIN = 400, 300
+LAYOUTS, TRAIN = int(os.environ.get("PROBE_LAYOUTS", 400)), int(os.environ.get("PROBE_TRAIN", 300))
 
 
 def frames(task: str) -> tuple[list[np.ndarray], np.ndarray, str]:
