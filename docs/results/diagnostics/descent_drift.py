@@ -65,6 +65,9 @@ with PolicyClient(args.server) as client:
             rows.append((cube[0], d[:, 0].mean(), d[:, 1].mean(), d[0, 2], d[0, 3]))
 
 print(f"{args.task}, {args.episodes} episodes: " + ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())))
+if not rows:
+    print("  no episode reached the low, open phase: no drift to report")
+    raise SystemExit(0)
 r = np.array(rows)
 for side, m in (("cube left ", r[:, 0] < 0.5), ("cube right", r[:, 0] >= 0.5)):
     if m.any():
