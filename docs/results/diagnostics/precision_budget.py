@@ -61,20 +61,19 @@ def run_episode(
     env.reset(seed=seed)
     expert = ReactiveExpert(env, seed=seed)
     rng = np.random.default_rng([seed, 0xB1A5])
-    info: dict = {"success": False, "partial_success": False}
+    offset = np.asarray(constant, dtype=np.float32)
     chunks = 0
-    b = rng.normal(0.0, bias, size=2)
     while True:
         actions = expert_chunk(env, expert, chunk)
+        if chunks == 0 or not per_episode:
+            b = rng.normal(0.0, bias, size=2) + offset
         chunks += 1
-        if not per_episode:
-            b = rng.normal(0.0, bias, size=2)
         for a in actions:
             # The real expert is called at every step too: its one bit of memory (retreat after
             # a release) must see the episode as it really goes, for the next chunk's plan.
             expert()
             a = np.array(a, dtype=np.float32)
-            a[:2] += b + np.asarray(constant)
+            a[:2] += b
             if step_noise > 0:
                 a[:2] += rng.normal(0.0, step_noise, size=2)
             a = np.clip(a, -1.0, 1.0).astype(np.float32)
@@ -89,7 +88,7 @@ def main() -> int:
     p.add_argument("task", choices=hamlet_sim.TASKS)
     p.add_argument("episodes", type=int)
     p.add_argument("--chunk", type=int, default=16, help="actions per chunk (the built-in model's: 16)")
-    p.add_argument("--bias", default="0,0.02,0.05,0.1,0.2", help="comma-separated per-chunk bias std devs, action units")
+    p.add_argument("--bias", default="0,0.02,0.05,0.1,0.2", help="comma-separated bias std devs per axis, action units (one table row each)")
     p.add_argument("--bias-scope", choices=["chunk", "episode"], default="chunk", help="draw the bias per chunk or once per episode")
     p.add_argument("--step-noise", type=float, default=0.0, help="per-step noise std dev, action units")
     p.add_argument("--constant", default="0,0", help="DX,DY added to every step's action, action units")
@@ -97,9 +96,12 @@ def main() -> int:
     args = p.parse_args()
     if args.episodes < 1 or args.chunk < 1:
         p.error("episodes and --chunk must be at least 1")
-    biases = [float(b) for b in args.bias.split(",")]
-    if any(b < 0 for b in biases):
-        p.error("--bias values must be >= 0")
+    try:
+        biases = [float(b) for b in args.bias.split(",")]
+    except ValueError:
+        p.error(f"--bias wants comma-separated numbers >= 0, got {args.bias!r}")
+    if any(not b >= 0 for b in biases):
+        p.error(f"--bias values must be >= 0, got {args.bias!r}")
     try:
         dx, dy = (float(v) for v in args.constant.split(","))
     except ValueError:

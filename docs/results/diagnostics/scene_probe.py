@@ -35,6 +35,7 @@ import numpy as np
 
 import hamlet_sim
 from hamlet_sim.envs import SCENE_OBJECTS
+from hamlet_sim.world import GRID
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from linear_probe import load_safetensors, reference  # noqa: E402
@@ -72,6 +73,7 @@ def ridge_mae(
 
 
 NEAR, OPEN = 0.1, 0.6
+ON_IT = 4 * GRID  # closer than this the object is carried or the gripper is right above it
 
 
 def near_field(targets: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -81,10 +83,8 @@ def near_field(targets: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     offset = targets[:, 3 * k : 3 * k + 2] - targets[:, n_scene : n_scene + 2]
     dist = np.abs(offset).max(1)
     used = np.abs(targets[:, 3 * k : 3 * k + 2]).sum(1) > 0
-    return offset, used & (dist < NEAR) & (dist > GRID_STEP) & (targets[:, n_scene + 3] > OPEN)
+    return offset, used & (dist < NEAR) & (dist > ON_IT) & (targets[:, n_scene + 3] > OPEN)
 
-
-GRID_STEP = 4 / 1024  # "on it": the object is carried or the gripper is right above it
 
 
 def main() -> None:
