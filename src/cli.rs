@@ -36,7 +36,7 @@ pub enum Command {
         #[arg(value_enum)]
         stage: crate::train::Stage,
         #[command(flatten)]
-        args: crate::train::TrainArgs,
+        args: Box<crate::train::TrainArgs>,
     },
     /// Benchmarks: the paper's efficiency table, and the time of one policy step.
     #[command(subcommand)]
@@ -135,7 +135,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Model(ModelCommand::CheckParity(args)) => model_check_parity(args),
         Command::Model(ModelCommand::Convert(args)) => model_convert(args),
         Command::Model(ModelCommand::Replay(args)) => model_replay(args),
-        Command::Train { stage, args } => crate::train::run(stage, args),
+        Command::Train { stage, args } => crate::train::run(stage, *args),
         Command::Bench(cmd) => crate::bench::run(cmd),
     }
 }

@@ -1018,3 +1018,56 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     }
     out
 }
+
+/// `--data-repeat` changes what a pass holds (so the batches and the loss), is stored in the
+/// run config, and a resume with other counts or counts that do not fit the data is refused.
+#[test]
+fn data_repeat_oversamples_and_is_checked() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let run = |name: &str, repeat: Vec<u32>| {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 3, 4, 1e-3);
+        a.init = Some(init.clone());
+        a.data_repeat = repeat;
+        a.checkpoint_every = 0;
+        train(Stage::Base, &a).map(|r| (r.first_loss, out))
+    };
+    let (plain, _) = run("plain", Vec::new()).expect("plain run");
+    let (ones, _) = run("ones", vec![1, 1]).expect("all ones");
+    let (weighted, dir) = run("weighted", vec![1, 5]).expect("weighted run");
+    assert_eq!(plain.to_bits(), ones.to_bits(), "1,1 must be the plain run");
+    assert!(
+        (weighted - plain).abs() > 1e-7,
+        "1,5 left the first batches' loss at {weighted}"
+    );
+    assert_eq!(
+        TrainerState::load(&dir).expect("state").run.data_repeat,
+        vec![1, 5]
+    );
+
+    let mut resume = args(&data, dir.clone(), 3, 4, 1e-3);
+    resume.init = Some(init.clone());
+    resume.resume = true;
+    resume.data_repeat = vec![2, 5];
+    let err = train(Stage::Base, &resume)
+        .expect_err("other counts on resume")
+        .to_string();
+    assert!(err.contains("--data-repeat 2,5 (saved: 1,5)"), "{err}");
+    resume.data_repeat = Vec::new();
+    resume.data = vec![data[0].clone()];
+    let err = train(Stage::Base, &resume)
+        .expect_err("saved counts that no longer fit the data")
+        .to_string();
+    assert!(err.contains("2 counts for 1 --data directories"), "{err}");
+
+    let err = run("short", vec![3]).expect_err("one count for two directories");
+    assert!(
+        err.to_string()
+            .contains("1 counts for 2 --data directories"),
+        "{err}"
+    );
+    let err = run("zero", vec![0, 1]).expect_err("a zero count");
+    assert!(err.to_string().contains("is 0"), "{err}");
+}

@@ -184,6 +184,16 @@ pub struct TrainArgs {
         required = true
     )]
     pub data: Vec<PathBuf>,
+    /// Oversampling: how many times each --data directory's frames (TCL: anchors) enter one
+    /// pass, comma-separated in --data's order, e.g. `1,1,3` to weight a third dataset (the
+    /// newest DAgger round) three times [default: 1 each].
+    #[arg(
+        long,
+        env = "HAMLET_TRAIN_DATA_REPEAT",
+        value_delimiter = ',',
+        value_name = "R,…"
+    )]
+    pub data_repeat: Vec<u32>,
     /// Output checkpoint directory; also holds trainer_state.json and optimizer.safetensors.
     #[arg(long, env = "HAMLET_TRAIN_OUT")]
     pub out: PathBuf,
@@ -278,6 +288,7 @@ impl TrainArgs {
     pub fn new(data: Vec<PathBuf>, out: PathBuf) -> Self {
         TrainArgs {
             data,
+            data_repeat: Vec::new(),
             out,
             init: None,
             config: "tiny".into(),
@@ -318,6 +329,10 @@ pub struct RunConfig {
     pub adamw: AdamWConfig,
     pub history_length: usize,
     pub data: Vec<PathBuf>,
+    /// `--data-repeat`, one count per `data` entry (empty: 1 each; runs saved before it existed
+    /// had none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub data_repeat: Vec<u32>,
     pub init: Option<PathBuf>,
     /// Name prefixes frozen on top of the stage's own choice (`--freeze`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -564,10 +579,15 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         }
     }
     let schedule = LrSchedule::new(run.lr, run.warmup_ratio, run.total_steps);
-    let pool = match stage {
-        Stage::Tcl => data.tcl_anchors(),
-        _ => data.frames(),
-    };
+    // A resumed run may be given other --data (it warns); its saved counts must still fit.
+    checked_data_repeat(&args.data, &run.data_repeat)?;
+    let pool = repeated_pool(
+        match stage {
+            Stage::Tcl => data.tcl_anchors(),
+            _ => data.frames(),
+        },
+        &run.data_repeat,
+    );
     if pool.is_empty() {
         return Err(TrainError::Invalid(match stage {
             Stage::Tcl => format!(
@@ -927,6 +947,7 @@ fn fresh_run(
         },
         history_length,
         data: args.data.clone(),
+        data_repeat: checked_data_repeat(&args.data, &args.data_repeat)?,
         init: args.init.clone(),
         freeze: args.freeze.clone(),
         state_dropout: args.state_dropout.unwrap_or(0.0),
@@ -940,6 +961,46 @@ fn fresh_run(
         )));
     }
     Ok((run, ckpt))
+}
+
+/// `--data-repeat` as stored: empty when every count is 1 (the plain run, which then keeps the
+/// trainer_state.json of runs made before the flag existed), else one count ≥ 1 per dataset.
+fn checked_data_repeat(data: &[PathBuf], repeat: &[u32]) -> Result<Vec<u32>, TrainError> {
+    if repeat.is_empty() {
+        return Ok(Vec::new());
+    }
+    if repeat.len() != data.len() {
+        return Err(TrainError::Invalid(format!(
+            "--data-repeat has {} counts for {} --data directories: give one per directory, in \
+             the same order",
+            repeat.len(),
+            data.len()
+        )));
+    }
+    if let Some(i) = repeat.iter().position(|&r| r == 0) {
+        return Err(TrainError::Invalid(format!(
+            "--data-repeat: count {} (for {}) is 0; a count is at least 1 (leave the directory \
+             out of --data to skip it)",
+            i + 1,
+            data[i].display()
+        )));
+    }
+    Ok(if repeat.iter().all(|&r| r == 1) {
+        Vec::new()
+    } else {
+        repeat.to_vec()
+    })
+}
+
+/// The frames of one pass with each dataset's frames `repeat[dataset]` times over (the batch
+/// order shuffles them like any others). An empty `repeat` leaves the pool as it is.
+fn repeated_pool(pool: Vec<FrameRef>, repeat: &[u32]) -> Vec<FrameRef> {
+    if repeat.is_empty() {
+        return pool;
+    }
+    pool.into_iter()
+        .flat_map(|f| std::iter::repeat_n(f, repeat[f.dataset] as usize))
+        .collect()
 }
 
 /// Every instruction of the datasets, in order of first appearance.
@@ -1093,6 +1154,19 @@ fn check_resume(
         args.cache_dtype.map(|v| v.to_string()),
         run.cache_dtype.to_string(),
     );
+    // Compared as checked_data_repeat stores it: all ones is the plain run.
+    let show_repeat = |r: &[u32]| {
+        if r.iter().all(|&c| c == 1) {
+            "1 each".to_string()
+        } else {
+            r.iter().map(u32::to_string).collect::<Vec<_>>().join(",")
+        }
+    };
+    check(
+        "data-repeat",
+        (!args.data_repeat.is_empty()).then(|| show_repeat(&args.data_repeat)),
+        show_repeat(&run.data_repeat),
+    );
     if stage.uses_history() {
         check(
             "history",
@@ -1244,4 +1318,46 @@ fn progress_bar(hidden: bool, total: u64, position: u64, stage: Stage) -> Progre
     bar.set_position(position);
     bar.reset_eta();
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(dataset: usize, frame: usize) -> FrameRef {
+        FrameRef {
+            dataset,
+            episode: 0,
+            frame,
+        }
+    }
+
+    #[test]
+    fn repeated_pool_holds_each_dataset_its_count_of_times() {
+        let pool = vec![frame(0, 0), frame(0, 1), frame(1, 0), frame(2, 0)];
+        let out = repeated_pool(pool.clone(), &[1, 3, 2]);
+        let count = |f: FrameRef| out.iter().filter(|&&g| g == f).count();
+        assert_eq!(out.len(), 2 + 3 + 2);
+        assert_eq!(count(frame(0, 0)), 1);
+        assert_eq!(count(frame(0, 1)), 1);
+        assert_eq!(count(frame(1, 0)), 3);
+        assert_eq!(count(frame(2, 0)), 2);
+        assert_eq!(repeated_pool(pool.clone(), &[]), pool);
+    }
+
+    #[test]
+    fn data_repeat_is_checked_against_the_data() {
+        let data: Vec<PathBuf> = vec!["a".into(), "b".into()];
+        assert_eq!(checked_data_repeat(&data, &[]).unwrap(), Vec::<u32>::new());
+        // All ones is the plain run, stored as such.
+        assert_eq!(
+            checked_data_repeat(&data, &[1, 1]).unwrap(),
+            Vec::<u32>::new()
+        );
+        assert_eq!(checked_data_repeat(&data, &[1, 4]).unwrap(), vec![1, 4]);
+        let err = checked_data_repeat(&data, &[2]).unwrap_err().to_string();
+        assert!(err.contains("1 counts for 2 --data directories"), "{err}");
+        let err = checked_data_repeat(&data, &[1, 0]).unwrap_err().to_string();
+        assert!(err.contains("count 2 (for b) is 0"), "{err}");
+    }
 }
