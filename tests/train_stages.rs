@@ -1060,7 +1060,10 @@ fn data_repeat_oversamples_and_is_checked() {
     let err = train(Stage::Base, &resume)
         .expect_err("saved counts that no longer fit the data")
         .to_string();
-    assert!(err.contains("2 counts for 1 --data directories"), "{err}");
+    assert!(
+        err.contains("--data-repeat for 2 --data directories and is resumed with 1"),
+        "{err}"
+    );
 
     let err = run("short", vec![3]).expect_err("one count for two directories");
     assert!(

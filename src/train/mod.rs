@@ -513,6 +513,18 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     let (state, ckpt) = if resuming {
         let state = TrainerState::load(out)?;
         check_resume(stage, args, &state.run, &saved)?;
+        // Other --data only warns (check_resume), but the saved counts must still fit it.
+        let counts = state.run.data_repeat.len();
+        if counts != 0 && counts != args.data.len() {
+            return Err(TrainError::State {
+                path: saved,
+                message: format!(
+                    "the run was started with --data-repeat for {counts} --data directories \
+                     and is resumed with {}: resume with the run's datasets",
+                    args.data.len()
+                ),
+            });
+        }
         (state, Checkpoint::load(out)?)
     } else {
         let (run, ckpt) = fresh_run(stage, args, &datasets)?;
@@ -579,8 +591,6 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         }
     }
     let schedule = LrSchedule::new(run.lr, run.warmup_ratio, run.total_steps);
-    // A resumed run may be given other --data (it warns); its saved counts must still fit.
-    checked_data_repeat(&args.data, &run.data_repeat)?;
     let pool = repeated_pool(
         match stage {
             Stage::Tcl => data.tcl_anchors(),
