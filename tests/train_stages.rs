@@ -1074,3 +1074,97 @@ fn data_repeat_oversamples_and_is_checked() {
     let err = run("zero", vec![0, 1]).expect_err("a zero count");
     assert!(err.to_string().contains("is 0"), "{err}");
 }
+
+#[test]
+fn scene_probes_are_saved_with_their_target_normalization_and_keep_it() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let (pick, swap) = (data[0].clone(), data[1].clone());
+    let scene_run = |name: &str, data: &Path, init: &Path| {
+        let mut a = args(&[data.to_path_buf()], tmp.path().join(name), 1, 8, 1e-3);
+        a.init = Some(init.to_path_buf());
+        a.checkpoint_every = 0;
+        train(Stage::Scene, &a).expect("train scene");
+        let stats = Checkpoint::load(&a.out).expect("load").stats;
+        stats
+            .scene_target
+            .expect("scene_probe.target in stats.json")
+    };
+
+    // The expected statistics straight from the episodes `datasets` wrote (population mean and
+    // std of [environment_state ‖ state] per dimension, a constant one held at 1e-3).
+    let expected = |episodes: &[(usize, f32)]| -> (Vec<f64>, Vec<f64>) {
+        let rows: Vec<Vec<f64>> = episodes
+            .iter()
+            .flat_map(|&(len, tag)| {
+                let e = synthetic_episode("any", len, tag);
+                (0..len)
+                    .map(|f| {
+                        e.env_states[f]
+                            .iter()
+                            .chain(&e.states[f])
+                            .map(|&v| v as f64)
+                            .collect()
+                    })
+                    .collect::<Vec<Vec<f64>>>()
+            })
+            .collect();
+        let n = rows.len() as f64;
+        let mean: Vec<f64> = (0..6)
+            .map(|j| rows.iter().map(|r| r[j]).sum::<f64>() / n)
+            .collect();
+        let std = (0..6)
+            .map(|j| {
+                let var = rows.iter().map(|r| (r[j] - mean[j]).powi(2)).sum::<f64>() / n;
+                var.sqrt().max(1e-3)
+            })
+            .collect();
+        (mean, std)
+    };
+    let close = |got: &[f32], want: &[f64]| {
+        got.len() == want.len()
+            && got
+                .iter()
+                .zip(want)
+                .all(|(&g, &w)| (g as f64 - w).abs() <= 1e-5 * w.abs().max(1.0))
+    };
+
+    // A probe made afresh is normalized by its --data.
+    let on_pick = scene_run("scene-pick", &pick, &init);
+    let (mean, std) = expected(&[(24, 0.0), (24, 1.0)]);
+    assert!(
+        close(&on_pick.mean, &mean),
+        "{:?} vs {mean:?}",
+        on_pick.mean
+    );
+    assert!(close(&on_pick.std, &std), "{:?} vs {std:?}", on_pick.std);
+    assert_eq!(on_pick.gripper_offsets, 0.0);
+    let fresh_on_swap = scene_run("scene-swap", &swap, &init);
+    let (swap_mean, _) = expected(&[(28, 5.0)]);
+    assert!(
+        close(&fresh_on_swap.mean, &swap_mean),
+        "{:?}",
+        fresh_on_swap.mean
+    );
+
+    // The probe carried into a run on other data keeps the units it was trained in.
+    let continued = scene_run(
+        "scene-pick-then-swap",
+        &swap,
+        &tmp.path().join("scene-pick"),
+    );
+    assert_eq!(continued, on_pick);
+    // A later stage carries probes and normalization unchanged.
+    let mut a = args(
+        std::slice::from_ref(&swap),
+        tmp.path().join("base-after-scene"),
+        1,
+        8,
+        1e-3,
+    );
+    a.init = Some(tmp.path().join("scene-pick"));
+    train(Stage::Base, &a).expect("train base");
+    let carried = Checkpoint::load(&a.out).expect("load").stats.scene_target;
+    assert_eq!(carried.as_ref(), Some(&on_pick));
+}

@@ -91,6 +91,7 @@ pub fn compute_stats(datasets: &[LeRobotDataset]) -> Result<Stats, DataError> {
     Ok(Stats {
         state: feature_stats(frames().map(|(ep, f)| ep.state(f)), sd),
         action: feature_stats(frames().map(|(ep, f)| ep.action(f)), ad),
+        scene_target: None,
     })
 }
 
@@ -124,6 +125,7 @@ mod tests {
         let stats = Stats {
             state: s.clone(),
             action: s,
+            scene_target: None,
         };
         assert_eq!(
             stats.normalize_state(&[0.25, -0.5, 1.0]),

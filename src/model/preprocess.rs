@@ -42,6 +42,12 @@ pub enum PreprocessError {
         index: usize,
         value: f32,
     },
+    #[error("stats.json: \"{key}\".std[{index}] is {value}: expected a std > 0")]
+    StatsStdNotPositive {
+        key: &'static str,
+        index: usize,
+        value: f32,
+    },
     #[error("cannot read {path}: {cause}")]
     Io { path: String, cause: std::io::Error },
 }
@@ -171,10 +177,64 @@ pub struct Stats {
     #[serde(rename = "observation.state")]
     pub state: FeatureStats,
     pub action: FeatureStats,
+    /// The normalization the checkpoint's `scene_probe.*` tensors were trained against; written
+    /// by `hamlet train scene`, absent from checkpoints without probes (and from those written
+    /// before it was stored). Serving never reads it.
+    #[serde(
+        rename = "scene_probe.target",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub scene_target: Option<SceneTargetStats>,
+}
+
+/// Per-dimension mean and std of the scene stage's regression target
+/// `[environment_state ‖ state ‖ gripper offsets]`, and the offsets' clip radius (0: none),
+/// which together fix what the probes' outputs mean.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneTargetStats {
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+    pub gripper_offsets: f32,
+}
+
+impl SceneTargetStats {
+    fn check(&self) -> Result<(), PreprocessError> {
+        if self.std.len() != self.mean.len() {
+            return Err(PreprocessError::StatsLength {
+                key: SCENE_TARGET_KEY,
+                field: "std",
+                expected: self.mean.len(),
+                found: self.std.len(),
+                what: "the length of its mean",
+            });
+        }
+        let fields = [("mean", &self.mean), ("std", &self.std)];
+        for (field, values) in fields {
+            if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(PreprocessError::StatsNotFinite {
+                    key: SCENE_TARGET_KEY,
+                    field,
+                    index,
+                    value,
+                });
+            }
+        }
+        // A zero std would divide every target of that dimension by zero.
+        match self.std.iter().enumerate().find(|(_, &v)| v <= 0.0) {
+            Some((index, &value)) => Err(PreprocessError::StatsStdNotPositive {
+                key: SCENE_TARGET_KEY,
+                index,
+                value,
+            }),
+            None => Ok(()),
+        }
+    }
 }
 
 const STATE_KEY: &str = "observation.state";
 const ACTION_KEY: &str = "action";
+const SCENE_TARGET_KEY: &str = "scene_probe.target";
 
 impl Stats {
     /// min −1, max 1 everywhere, so normalization is the identity: for random-init checkpoints
@@ -183,6 +243,7 @@ impl Stats {
         Stats {
             state: FeatureStats::identity(state_dim),
             action: FeatureStats::identity(action_dim),
+            scene_target: None,
         }
     }
 
@@ -196,6 +257,9 @@ impl Stats {
         stats
             .action
             .check(ACTION_KEY, stats.action.min.len(), "the length of its min")?;
+        if let Some(t) = &stats.scene_target {
+            t.check()?;
+        }
         Ok(stats)
     }
 
@@ -350,6 +414,7 @@ mod tests {
         Stats {
             state: feature(vec![0.0, -2.0, 5.0], vec![1.0, 2.0, 5.0]),
             action: feature(vec![-0.5, 0.0, 3.0], vec![0.5, 10.0, 3.0]),
+            scene_target: None,
         }
     }
 
@@ -414,6 +479,49 @@ mod tests {
             .to_string();
         assert!(
             err.contains("observation.state") || err.contains("missing field"),
+            "{err}"
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn the_scene_target_normalization_round_trips_and_is_checked() -> TestResult {
+        // Absent: nothing is written, and files without it still load.
+        let plain = sample_stats();
+        assert!(!plain.to_json()?.contains("scene_probe.target"));
+        let mut stats = sample_stats();
+        stats.scene_target = Some(SceneTargetStats {
+            mean: vec![0.5, -0.25],
+            std: vec![0.125, 2.0],
+            gripper_offsets: 0.1,
+        });
+        let json = stats.to_json()?;
+        assert!(json.contains("\"scene_probe.target\""), "{json}");
+        assert_eq!(Stats::from_json(&json)?, stats);
+
+        let with = |target: &str| {
+            format!(
+                r#"{{"observation.state": {{"mean": [0], "std": [1], "min": [0], "max": [1]}},
+                    "action": {{"mean": [0], "std": [1], "min": [0], "max": [1]}},
+                    "scene_probe.target": {target}}}"#
+            )
+        };
+        let err = Stats::from_json(&with(
+            r#"{"mean": [0, 1], "std": [1], "gripper_offsets": 0}"#,
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("\"scene_probe.target\".std has 1 values, expected 2"),
+            "{err}"
+        );
+        let err = Stats::from_json(&with(
+            r#"{"mean": [0, 1], "std": [1, 0], "gripper_offsets": 0}"#,
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("\"scene_probe.target\".std[1] is 0") && err.contains("> 0"),
             "{err}"
         );
         Ok(())

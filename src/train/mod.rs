@@ -628,6 +628,12 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         end,
         run.total_steps
     );
+    let mut ckpt = ckpt;
+    if let Some(targets) = &inputs.scene {
+        // Saved with every checkpoint of the run, so its probes can be read (and continued) in
+        // the units they were trained in.
+        ckpt.stats.scene_target = Some(targets.normalization());
+    }
     let mut trainer = Trainer {
         stage,
         out: out.clone(),
@@ -780,10 +786,14 @@ fn prepare(
         sample_cfg.history_length = 1;
     }
     let scene = if stage == Stage::Scene {
-        Some(scene::SceneTargets::from_datasets(
-            &datasets,
-            gripper_offsets as f32,
-        )?)
+        let mut targets = scene::SceneTargets::from_datasets(&datasets, gripper_offsets as f32)?;
+        match &ckpt.stats.scene_target {
+            Some(stored) if targets.adopt(stored) => {
+                tracing::info!("scene targets: the normalization stored with the probes")
+            }
+            _ => tracing::info!("scene targets: normalized by the statistics of --data"),
+        }
+        Some(targets)
     } else {
         None
     };
@@ -919,8 +929,11 @@ fn fresh_run(
         ));
     }
     if matches!(stage, Stage::Base | Stage::Scene) && !args.keep_stats {
-        // Stage 0 defines the normalization every later stage inherits.
+        // Stage 0 defines the normalization every later stage inherits. The probes' target
+        // normalization stays with the probes (fill_missing_tensors drops both together).
+        let scene_target = ckpt.stats.scene_target.take();
         ckpt.stats = crate::data::compute_stats(datasets)?;
+        ckpt.stats.scene_target = scene_target;
     }
     let gripper_offsets = args.gripper_offsets.unwrap_or(0.0);
     if !(gripper_offsets.is_finite() && gripper_offsets >= 0.0) {
@@ -1059,6 +1072,7 @@ fn fill_missing_tensors(
         if !fits {
             ckpt.tensors
                 .retain(|k, _| !k.starts_with(scene::PROBE_PREFIX));
+            ckpt.stats.scene_target = None;
         }
     }
     let needs = |prefix: &str| !ckpt.tensors.keys().any(|k| k.starts_with(prefix));

@@ -26,6 +26,7 @@ use crate::data::lerobot::{ENV_STATE, STATE};
 use crate::data::{FrameRef, LeRobotDataset, MultiDataset};
 use crate::model::backbone::Backbone;
 use crate::model::nn::Linear;
+use crate::model::preprocess::SceneTargetStats;
 
 use super::TrainError;
 
@@ -179,6 +180,31 @@ impl SceneTargets {
 
     pub fn dim(&self) -> usize {
         self.env_state_dim + self.state_dim + self.offsets.as_ref().map_or(0, |o| 2 * o.pairs.len())
+    }
+
+    /// What the checkpoint stores (`stats.json`, `scene_probe.target`) beside the probes.
+    pub fn normalization(&self) -> SceneTargetStats {
+        SceneTargetStats {
+            mean: self.mean.clone(),
+            std: self.std.clone(),
+            gripper_offsets: self.offsets.as_ref().map_or(0.0, |o| o.radius),
+        }
+    }
+
+    /// Takes the normalization a checkpoint's probes were trained against, when it is for
+    /// this target (same width, same offset radius); returns whether it did. A probe carried
+    /// into a run on other data then keeps reading in its own units, and an evaluation on
+    /// held-out frames reports the error in the units the probe was trained in.
+    pub fn adopt(&mut self, stored: &SceneTargetStats) -> bool {
+        let radius = self.offsets.as_ref().map_or(0.0, |o| o.radius);
+        let fits = stored.mean.len() == self.dim()
+            && stored.std.len() == self.dim()
+            && stored.gripper_offsets == radius;
+        if fits {
+            self.mean.clone_from(&stored.mean);
+            self.std.clone_from(&stored.std);
+        }
+        fits
     }
 
     /// The unnormalized target of one frame, into `out` (cleared first).
