@@ -510,7 +510,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         .iter()
         .map(LeRobotDataset::open)
         .collect::<Result<_, _>>()?;
-    let (state, ckpt) = if resuming {
+    let (state, mut ckpt) = if resuming {
         let state = TrainerState::load(out)?;
         check_resume(stage, args, &state.run, &saved)?;
         // Other --data only warns (check_resume), but the saved counts must still fit it.
@@ -628,7 +628,6 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         end,
         run.total_steps
     );
-    let mut ckpt = ckpt;
     if let Some(targets) = &inputs.scene {
         // Saved with every checkpoint of the run, so its probes can be read (and continued) in
         // the units they were trained in.

@@ -182,12 +182,17 @@ impl SceneTargets {
         self.env_state_dim + self.state_dim + self.offsets.as_ref().map_or(0, |o| 2 * o.pairs.len())
     }
 
+    /// The `--gripper-offsets` clip radius, 0 without offsets.
+    fn offset_radius(&self) -> f32 {
+        self.offsets.as_ref().map_or(0.0, |o| o.radius)
+    }
+
     /// What the checkpoint stores (`stats.json`, `scene_probe.target`) beside the probes.
     pub fn normalization(&self) -> SceneTargetStats {
         SceneTargetStats {
             mean: self.mean.clone(),
             std: self.std.clone(),
-            gripper_offsets: self.offsets.as_ref().map_or(0.0, |o| o.radius),
+            gripper_offsets: self.offset_radius(),
         }
     }
 
@@ -196,10 +201,9 @@ impl SceneTargets {
     /// into a run on other data then keeps reading in its own units, and an evaluation on
     /// held-out frames reports the error in the units the probe was trained in.
     pub fn adopt(&mut self, stored: &SceneTargetStats) -> bool {
-        let radius = self.offsets.as_ref().map_or(0.0, |o| o.radius);
         let fits = stored.mean.len() == self.dim()
             && stored.std.len() == self.dim()
-            && stored.gripper_offsets == radius;
+            && stored.gripper_offsets == self.offset_radius();
         if fits {
             self.mean.clone_from(&stored.mean);
             self.std.clone_from(&stored.std);
