@@ -3,9 +3,11 @@
 
 mod server_support;
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use hamlet::client::{actions, PolicyClient};
+use hamlet::model::policy::Policy;
 use hamlet::proto::v1::{ActRequest, PolicyMetadata};
 use prost::Message;
 use server_support::{frame, instruction, opts, policy, Slow, TestServer, INSTR};
@@ -27,7 +29,8 @@ async fn a_whole_episode() {
     assert_eq!(m.cameras[0].name, cfg.embodiment.cameras[0].name);
     assert_eq!(m.state_dim as usize, cfg.embodiment.state_dim);
     assert_eq!(m.action_dim as usize, cfg.embodiment.action_dim);
-    assert_eq!(m.action_horizon as usize, cfg.action_head.action_horizon);
+    // The chunk a call returns: the checkpoint's actions per call (the whole chunk if unset).
+    assert_eq!(m.action_horizon as usize, p.actions_per_call());
     assert_eq!(m.history_length as usize, p.history_length());
     assert_eq!(m.moment_tokens as usize, cfg.hamlet.moment_tokens);
     assert_eq!(m.memory_mode, p.memory_mode().as_str());
@@ -38,7 +41,9 @@ async fn a_whole_episode() {
     let mut ep = c.start_episode(INSTR).await.unwrap();
     assert!(!ep.id().is_empty());
     assert_eq!(ep.history_length(), m.history_length);
-    let steps = m.history_length as u64 + 3;
+    // The history reads every `stride`-th call (1 when whole chunks are served).
+    let stride = (cfg.action_head.action_horizon / p.actions_per_call()) as u64;
+    let steps = m.history_length as u64 * stride + 3;
     for t in 0..steps {
         let r = ep.act(frame(&m, t)).await.unwrap();
         assert_eq!(r.step, t);
@@ -46,7 +51,7 @@ async fn a_whole_episode() {
         assert!(!r.replayed);
         assert_eq!(
             r.history_filled as u64,
-            (t + 1).min(m.history_length as u64)
+            (t / stride + 1).min(m.history_length as u64)
         );
         let a = r.actions.as_ref().unwrap();
         assert_eq!(a.shape, vec![m.action_horizon as i64, m.action_dim as i64]);
@@ -60,6 +65,31 @@ async fn a_whole_episode() {
     assert_eq!(ep.end().await.unwrap(), steps);
     let e = c.start_episode_with_id(INSTR, &id).await.map(|_| ());
     assert!(e.is_ok(), "an ended id can be reused: {e:?}");
+    server.stop().await.unwrap();
+}
+
+/// `--actions-per-call 4` on a 16-action model: metadata and every answer say 4 actions, and
+/// the history fills one entry per 4 calls (one per 16 executed steps, as trained).
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn fewer_actions_per_call_are_served_and_reported() {
+    let mut quarter = Policy::builtin(None).unwrap();
+    quarter.set_actions_per_call(4).unwrap();
+    let quarter = Arc::new(quarter);
+    let server = TestServer::start_with(quarter.clone(), quarter, opts()).await;
+    let mut c = server.client().await;
+    let m = meta(&mut c).await;
+    assert_eq!(m.action_horizon, 4);
+    let mut ep = c.start_episode(INSTR).await.unwrap();
+    let mut filled = Vec::new();
+    for t in 0..10 {
+        let r = ep.act(frame(&m, t)).await.unwrap();
+        assert_eq!(
+            r.actions.as_ref().unwrap().shape,
+            vec![4, m.action_dim as i64]
+        );
+        filled.push(r.history_filled);
+    }
+    assert_eq!(filled, vec![1, 1, 1, 1, 2, 2, 2, 2, 3, 3]);
     server.stop().await.unwrap();
 }
 

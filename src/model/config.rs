@@ -158,6 +158,13 @@ pub struct ActionHeadConfig {
     /// --noise-scale` overrides it. Absent in older configs: 1.
     #[serde(default = "one")]
     pub inference_noise_scale: f32,
+    /// Actions returned per call when serving: a divisor of `action_horizon` (with a history),
+    /// the first actions of each chunk. The history then reads every
+    /// `action_horizon / actions_per_call`-th call, so it stays at the training offsets. A
+    /// serving setting the checkpoint recommends; `hamlet serve --actions-per-call` overrides
+    /// it. Absent: the whole chunk.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actions_per_call: Option<usize>,
 }
 
 fn one() -> f32 {
@@ -169,9 +176,35 @@ pub fn is_valid_noise_scale(scale: f32) -> bool {
     scale.is_finite() && scale >= 0.0
 }
 
+/// Checks an actions-per-call setting against the chunk length `horizon` and the history
+/// length; the message names what was wrong and what was expected.
+pub fn check_actions_per_call(
+    k: usize,
+    horizon: usize,
+    history_length: usize,
+) -> Result<(), String> {
+    if k == 0 || k > horizon {
+        return Err(format!(
+            "actions per call must be between 1 and the chunk length {horizon}, got {k}"
+        ));
+    }
+    if history_length > 1 && horizon % k != 0 {
+        return Err(format!(
+            "actions per call must divide the chunk length {horizon} (the history is trained \
+             {horizon} steps apart, so it reads every ({horizon} / actions per call)-th call), got {k}"
+        ));
+    }
+    Ok(())
+}
+
 impl ActionHeadConfig {
     pub fn dit_inner_dim(&self) -> usize {
         self.dit_heads * self.dit_head_dim
+    }
+
+    /// Actions returned per call: `actions_per_call`, or the whole chunk.
+    pub fn served_actions_per_call(&self) -> usize {
+        self.actions_per_call.unwrap_or(self.action_horizon)
     }
 }
 
@@ -276,6 +309,7 @@ impl PolicyConfig {
                 num_inference_steps: 4,
                 num_timestep_buckets: 1000,
                 inference_noise_scale: 1.0,
+                actions_per_call: None,
             },
             embodiment: EmbodimentConfig {
                 cameras: vec![
@@ -399,6 +433,14 @@ impl PolicyConfig {
                 a.inference_noise_scale
             ),
         )?;
+        if let Some(k) = a.actions_per_call {
+            let history = match self.memory_mode {
+                MemoryMode::SingleFrame => 1,
+                _ => self.hamlet.history_length,
+            };
+            check_actions_per_call(k, a.action_horizon, history)
+                .map_err(|e| format!("action_head.actions_per_call: {e}"))?;
+        }
         Ok(())
     }
 }
@@ -453,5 +495,34 @@ mod tests {
             .remove("inference_noise_scale");
         let cfg: PolicyConfig = serde_json::from_value(json).unwrap();
         assert_eq!(cfg.action_head.inference_noise_scale, 1.0);
+    }
+
+    #[test]
+    fn actions_per_call_is_checked_against_the_chunk() {
+        let mut cfg = PolicyConfig::tiny();
+        assert_eq!(
+            cfg.action_head.served_actions_per_call(),
+            16,
+            "absent: the whole chunk"
+        );
+        cfg.action_head.actions_per_call = Some(8);
+        cfg.validate().unwrap();
+        cfg.action_head.actions_per_call = Some(6);
+        let err = cfg.validate().unwrap_err();
+        assert!(
+            err.contains("action_head.actions_per_call") && err.contains("divide"),
+            "{err}"
+        );
+        cfg.memory_mode = MemoryMode::SingleFrame;
+        cfg.validate().unwrap(); // no history: any length up to the chunk
+        cfg.action_head.actions_per_call = Some(0);
+        assert!(cfg
+            .validate()
+            .unwrap_err()
+            .contains("between 1 and the chunk length 16"));
+        // Written only when set, so older readers of a config see nothing new.
+        cfg.action_head.actions_per_call = None;
+        let json = serde_json::to_value(&cfg).unwrap();
+        assert!(json["action_head"].get("actions_per_call").is_none());
     }
 }

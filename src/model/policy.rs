@@ -53,7 +53,8 @@ pub struct StageTimes {
 /// One episode's answer.
 #[derive(Debug, Clone)]
 pub struct StepOutput {
-    /// De-normalized actions, `[action_horizon, action_dim]` row-major.
+    /// De-normalized actions, `[actions_per_call, action_dim]` row-major (the first
+    /// `actions_per_call` of the chunk; all `action_horizon` by default).
     pub actions: Vec<f32>,
     pub timing: StageTimes,
 }
@@ -156,6 +157,36 @@ impl Policy {
         Ok(())
     }
 
+    /// Serves the first `k` actions of each chunk instead of all of them, and makes new
+    /// histories read every `(action_horizon / k)`-th call, so that a client executing each
+    /// returned chunk whole (and calling again `k` steps later) gives the memory the frames
+    /// the model was trained on, `action_horizon` steps apart, while the action head re-plans
+    /// from a fresh observation more often. Errors when `k` is 0, longer than the chunk, or
+    /// (with a history) not a divisor of it.
+    /// Starts as the checkpoint's `action_head.actions_per_call` (the whole chunk if absent).
+    pub fn set_actions_per_call(&mut self, k: usize) -> Result<(), String> {
+        crate::model::config::check_actions_per_call(
+            k,
+            self.config.action_head.action_horizon,
+            self.history_length(),
+        )?;
+        self.config.action_head.actions_per_call = Some(k);
+        Ok(())
+    }
+
+    /// Actions returned per call (see [`Policy::set_actions_per_call`]).
+    pub fn actions_per_call(&self) -> usize {
+        self.config.action_head.served_actions_per_call()
+    }
+
+    /// Calls between two entries of a history window.
+    fn history_stride(&self) -> usize {
+        match self.config.memory_mode {
+            MemoryMode::SingleFrame => 1,
+            _ => self.config.action_head.action_horizon / self.actions_per_call(),
+        }
+    }
+
     /// The start-noise scale (see [`Policy::set_noise_scale`]).
     pub fn noise_scale(&self) -> f32 {
         self.config.action_head.inference_noise_scale
@@ -189,7 +220,7 @@ impl Policy {
 
     /// A fresh, empty history for a new episode.
     pub fn new_memory(&self) -> EpisodeMemory {
-        EpisodeMemory::new(self.history_length())
+        EpisodeMemory::with_stride(self.history_length(), self.history_stride())
     }
 
     pub fn tokenize(&self, instruction: &str) -> Result<Vec<u32>, TokenizerError> {
@@ -395,6 +426,7 @@ impl Policy {
             self.action_head
                 .sample(&conditioning, &stack(|p| &p.state)?, &stack(|p| &p.noise)?)?;
         let action_dim = cfg.embodiment.action_dim;
+        let served = self.actions_per_call();
         let head_time = head_started.elapsed();
         let timing = StageTimes {
             backbone: backbone_time,
@@ -404,9 +436,9 @@ impl Policy {
         let mut outputs = Vec::with_capacity(group.len());
         for b in 0..group.len() {
             let rows: Vec<Vec<f32>> = actions.get(b)?.to_vec2()?;
-            let mut flat = Vec::with_capacity(rows.len() * action_dim);
-            for row in rows {
-                flat.extend(self.stats.denormalize_action(&row));
+            let mut flat = Vec::with_capacity(served * action_dim);
+            for row in rows.iter().take(served) {
+                flat.extend(self.stats.denormalize_action(row));
             }
             outputs.push(StepOutput {
                 actions: flat,
@@ -548,6 +580,95 @@ mod tests {
             )
             .unwrap();
         (a[0].actions.clone(), b[0].actions.clone())
+    }
+
+    /// Served 8 of 16 actions per call, a policy called at every 8th frame answers each call at
+    /// a 16-frame boundary with the first 8 actions of the whole-chunk policy called at every
+    /// 16th frame: its history reads every other call, the frames the model was trained on.
+    #[test]
+    fn fewer_actions_per_call_keep_the_history_at_the_trained_spacing() {
+        for mode in [MemoryMode::Hamlet, MemoryMode::MultiFrame] {
+            let whole = sensitive_policy(mode);
+            let mut half = sensitive_policy(mode);
+            half.set_actions_per_call(8).unwrap();
+            assert_eq!((whole.actions_per_call(), half.actions_per_call()), (16, 8));
+            let (mut whole_mem, mut half_mem) = (whole.new_memory(), half.new_memory());
+            // Frames 0, 8, 16, …: tag = frame / 8.
+            for tag in 0..12u32 {
+                let got = half
+                    .step(
+                        &[input(&half, tag, TWICE)],
+                        std::slice::from_mut(&mut half_mem),
+                    )
+                    .unwrap();
+                assert_eq!(got[0].actions.len(), 8 * 4);
+                if tag % 2 == 0 {
+                    let want = whole
+                        .step(
+                            &[input(&whole, tag, TWICE)],
+                            std::slice::from_mut(&mut whole_mem),
+                        )
+                        .unwrap();
+                    let d = max_diff(&got[0].actions, &want[0].actions[..8 * 4]);
+                    assert!(d <= 1e-5, "{mode}: frame {} differs by {d}", tag * 8);
+                }
+            }
+            // The half-chunk window is full (T entries 2 calls apart) after 7 calls, like the
+            // whole-chunk one after 4.
+            assert_eq!(half_mem.filled(), whole_mem.filled());
+        }
+    }
+
+    /// With 8 of 16 actions per call, the history must skip the calls in between: a window of
+    /// consecutive calls (what a whole-chunk memory would hold) gives other actions.
+    #[test]
+    fn a_strided_history_differs_from_consecutive_calls() {
+        let mut half = sensitive_policy(MemoryMode::Hamlet);
+        half.set_actions_per_call(8).unwrap();
+        let mut strided = half.new_memory();
+        let mut consecutive = EpisodeMemory::new(half.history_length());
+        for tag in 0..5u32 {
+            for memory in [&mut strided, &mut consecutive] {
+                half.step(&[input(&half, tag, TWICE)], std::slice::from_mut(memory))
+                    .unwrap();
+            }
+        }
+        let now = input(&half, 5, TWICE);
+        let a = half.step(
+            std::slice::from_ref(&now),
+            std::slice::from_mut(&mut strided),
+        );
+        let b = half.step(
+            std::slice::from_ref(&now),
+            std::slice::from_mut(&mut consecutive),
+        );
+        let d = max_diff(&a.unwrap()[0].actions, &b.unwrap()[0].actions);
+        assert!(
+            d > 1e-4,
+            "a window of consecutive calls gave the same actions (diff {d})"
+        );
+    }
+
+    #[test]
+    fn actions_per_call_must_fit_the_chunk_and_divide_it_with_a_history() {
+        let mut p = policy(MemoryMode::Hamlet);
+        for bad in [0, 17, 5] {
+            let err = p.set_actions_per_call(bad).unwrap_err();
+            assert!(
+                err.contains(&bad.to_string()) && err.contains("16"),
+                "{err}"
+            );
+        }
+        assert_eq!(p.actions_per_call(), 16, "a refused value changes nothing");
+        // Without a history any length up to the chunk is fine.
+        let mut single = policy(MemoryMode::SingleFrame);
+        single.set_actions_per_call(5).unwrap();
+        assert_eq!(single.new_memory().stride(), 1);
+        // The checkpoint's recommendation is what a policy starts with.
+        let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap();
+        ckpt.config.action_head.actions_per_call = Some(4);
+        let q = Policy::from_checkpoint(&ckpt, None).unwrap();
+        assert_eq!((q.actions_per_call(), q.new_memory().stride()), (4, 4));
     }
 
     #[test]

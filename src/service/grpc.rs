@@ -90,7 +90,8 @@ impl PolicyServiceImpl {
                 .collect(),
             state_dim: cfg.embodiment.state_dim as u32,
             action_dim: cfg.embodiment.action_dim as u32,
-            action_horizon: cfg.action_head.action_horizon as u32,
+            // What a call returns (and what a client executes before the next one).
+            action_horizon: policy.actions_per_call() as u32,
             history_length: policy.history_length() as u32,
             moment_tokens: cfg.hamlet.moment_tokens as u32,
             memory_mode: policy.memory_mode().as_str().to_string(),
@@ -245,7 +246,10 @@ impl PolicyServiceImpl {
         };
         let stepped = self.inner.engine.submit(input, memory).await?;
         let cfg = self.inner.policy.config();
-        let (horizon, dim) = (cfg.action_head.action_horizon, cfg.embodiment.action_dim);
+        let (horizon, dim) = (
+            self.inner.policy.actions_per_call(),
+            cfg.embodiment.action_dim,
+        );
         if stepped.output.actions.len() != horizon * dim {
             return Err(ServiceError::Internal(format!(
                 "the policy returned {} action values; expected {horizon} x {dim}",

@@ -101,6 +101,13 @@ pub struct ServeArgs {
     /// Default: the checkpoint's `action_head.inference_noise_scale` (1 if it has none).
     #[arg(long, env = "HAMLET_NOISE_SCALE")]
     pub noise_scale: Option<f32>,
+    /// Actions returned per call: the first K of each chunk, K a divisor of the chunk length.
+    /// The history then reads every (chunk length / K)-th call, so a client that executes each
+    /// answer whole keeps the memory at the trained spacing while the policy re-plans every K
+    /// steps. Default: the checkpoint's `action_head.actions_per_call` (the whole chunk if it
+    /// has none).
+    #[arg(long, env = "HAMLET_ACTIONS_PER_CALL")]
+    pub actions_per_call: Option<usize>,
 }
 
 /// What [`run_server`] needs besides the model and the listeners.
@@ -159,6 +166,11 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
             .set_noise_scale(scale)
             .map_err(|e| anyhow::anyhow!("--noise-scale: {e}"))?;
     }
+    if let Some(k) = args.actions_per_call {
+        policy
+            .set_actions_per_call(k)
+            .map_err(|e| anyhow::anyhow!("--actions-per-call: {e}"))?;
+    }
     let listener = TcpListener::bind(args.listen)
         .await
         .with_context(|| format!("binding --listen {}", args.listen))?;
@@ -172,6 +184,7 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         memory_mode = %policy.memory_mode(),
         history_length = policy.history_length(),
         noise_scale = policy.noise_scale(),
+        actions_per_call = policy.actions_per_call(),
         "serving"
     );
     run_server(
@@ -242,7 +255,7 @@ pub async fn run_server_with(
         memory_mode: policy.memory_mode().as_str().to_string(),
         history_length: policy.history_length(),
         moment_tokens: cfg.hamlet.moment_tokens,
-        action_horizon: cfg.action_head.action_horizon,
+        action_horizon: policy.actions_per_call(),
         action_dim: cfg.embodiment.action_dim,
         state_dim: cfg.embodiment.state_dim,
         cameras: cfg.embodiment.cameras.len(),
@@ -402,6 +415,25 @@ mod tests {
         let err = serve(cli.serve).await.unwrap_err().to_string();
         assert!(
             err.contains("--noise-scale") && err.contains("-0.5"),
+            "{err}"
+        );
+    }
+
+    #[tokio::test]
+    async fn an_actions_per_call_that_does_not_divide_the_chunk_is_refused_before_serving() {
+        let cli = Cli::try_parse_from([
+            "hamlet",
+            "--actions-per-call",
+            "5",
+            "--listen",
+            "127.0.0.1:0",
+            "--metrics-listen",
+            "127.0.0.1:0",
+        ])
+        .unwrap();
+        let err = serve(cli.serve).await.unwrap_err().to_string();
+        assert!(
+            err.contains("--actions-per-call") && err.contains("divide") && err.contains("got 5"),
             "{err}"
         );
     }

@@ -1,37 +1,62 @@
-//! Per-episode history: a fixed-length FIFO of per-step entries that the policy reads and
-//! advances, kept outside the model so that one `Arc<Policy>` serves every episode.
+//! Per-episode history: a FIFO of per-call entries that the policy reads and advances, kept
+//! outside the model so that one `Arc<Policy>` serves every episode.
 //!
-//! In `hamlet` mode an entry is the step's n_m moment outputs m'_t ([n_m, d]); in
-//! `multi_frame` mode it is the step's preprocessed camera images ([V, H, W, 3]); in
-//! `single_frame` mode the FIFO has length 1 and is never read.
+//! In `hamlet` mode an entry is the call's n_m moment outputs m'_t ([n_m, d]); in
+//! `multi_frame` mode it is the call's preprocessed camera images ([V, H, W, 3]); in
+//! `single_frame` mode the window has length 1 and is never read.
+//!
+//! The window is T entries `stride` calls apart, the current call last. A policy trained on
+//! history frames k steps apart and served `k / stride` actions per call therefore sees its
+//! history at exactly the training offsets −(T−1)·k … −k, 0 (`--actions-per-call`); with
+//! stride 1 (whole chunks) the window is the last T calls.
 
 use std::collections::VecDeque;
 
 use candle_core::{Result, Tensor};
 
-/// The last `capacity` entries of an episode, oldest first.
+/// The last `(capacity − 1) · stride + 1` entries of an episode, oldest first; the window reads
+/// every `stride`-th of them back from the newest.
 ///
-/// Seeded at the first push by repeating that entry `capacity` times (the authors' inference
-/// code does the same, and it matches training samples clamped at the episode start).
+/// Seeded at the first push by repeating that entry (the authors' inference code does the
+/// same, and it matches training samples clamped at the episode start).
 #[derive(Debug, Clone)]
 pub struct EpisodeMemory {
     capacity: usize,
+    stride: usize,
     entries: VecDeque<Tensor>,
     pushes: u64,
 }
 
 impl EpisodeMemory {
+    /// A window of `capacity` consecutive calls.
     pub fn new(capacity: usize) -> Self {
+        Self::with_stride(capacity, 1)
+    }
+
+    /// A window of `capacity` calls, `stride` calls apart.
+    pub fn with_stride(capacity: usize, stride: usize) -> Self {
         let capacity = capacity.max(1);
+        let stride = stride.max(1);
         EpisodeMemory {
             capacity,
-            entries: VecDeque::with_capacity(capacity),
+            stride,
+            entries: VecDeque::with_capacity(Self::kept(capacity, stride)),
             pushes: 0,
         }
     }
 
+    /// Entries held: the newest and the `(capacity − 1) · stride` calls before it.
+    fn kept(capacity: usize, stride: usize) -> usize {
+        (capacity - 1) * stride + 1
+    }
+
     pub fn capacity(&self) -> usize {
         self.capacity
+    }
+
+    /// Calls between two entries of the window.
+    pub fn stride(&self) -> usize {
+        self.stride
     }
 
     /// True before the first step.
@@ -39,9 +64,13 @@ impl EpisodeMemory {
         self.entries.is_empty()
     }
 
-    /// How many distinct steps the window holds (1 after the seed, at most `capacity`).
+    /// How many distinct calls the window after the newest push holds (1 after the seed, at
+    /// most `capacity`).
     pub fn filled(&self) -> usize {
-        (self.pushes as usize).min(self.capacity)
+        match self.pushes {
+            0 => 0,
+            p => (((p - 1) / self.stride as u64) as usize + 1).min(self.capacity),
+        }
     }
 
     /// The window as it would be after pushing `entry`, without changing `self`: the policy
@@ -50,16 +79,22 @@ impl EpisodeMemory {
         if self.entries.is_empty() {
             return vec![entry.clone(); self.capacity];
         }
-        let mut window: Vec<Tensor> = self.entries.iter().skip(1).cloned().collect();
+        // `entries` is full from the first push on, so every index below is in range: the
+        // entry `back` calls before the one being added is at `len − back`.
+        let len = self.entries.len();
+        let mut window: Vec<Tensor> = (1..self.capacity)
+            .rev()
+            .map(|j| self.entries[len - j * self.stride].clone())
+            .collect();
         window.push(entry.clone());
         window
     }
 
-    /// Appends `entry`, dropping the oldest; the first push fills the whole window with it.
+    /// Appends `entry`, dropping the oldest; the first push fills the whole buffer with it.
     pub fn push(&mut self, entry: Tensor) {
+        let kept = Self::kept(self.capacity, self.stride);
         if self.entries.is_empty() {
-            self.entries
-                .extend(std::iter::repeat_n(entry, self.capacity));
+            self.entries.extend(std::iter::repeat_n(entry, kept));
         } else {
             self.entries.pop_front();
             self.entries.push_back(entry);
@@ -67,12 +102,16 @@ impl EpisodeMemory {
         self.pushes += 1;
     }
 
-    /// Entries oldest first.
+    /// The window after the newest push (the entries `stride` calls apart, newest last),
+    /// oldest first.
     pub fn entries(&self) -> impl Iterator<Item = &Tensor> {
-        self.entries.iter()
+        // Once seeded the buffer always holds `(capacity − 1) · stride + 1` entries, so the
+        // oldest one is a window entry and so is every `stride`-th after it.
+        self.entries.iter().step_by(self.stride)
     }
 
-    /// Bytes held by the window's tensors (what the `hamlet_episode_memory_bytes` gauge sums).
+    /// Bytes held by the buffer's tensors (what the `hamlet_episode_memory_bytes` gauge sums):
+    /// with a stride, the calls between the window's entries are held too.
     pub fn bytes(&self) -> usize {
         self.entries
             .iter()
@@ -80,12 +119,12 @@ impl EpisodeMemory {
             .sum()
     }
 
-    /// Entries concatenated along dimension 0, oldest first.
+    /// The window's entries (see [`EpisodeMemory::entries`]) concatenated along dimension 0.
     pub fn stacked(&self) -> Result<Option<Tensor>> {
         if self.entries.is_empty() {
             return Ok(None);
         }
-        let v: Vec<&Tensor> = self.entries.iter().collect();
+        let v: Vec<&Tensor> = self.entries().collect();
         Tensor::cat(&v, 0).map(Some)
     }
 }
@@ -146,5 +185,48 @@ mod tests {
             .collect();
         assert_eq!(w, vec![1.0, 2.0, 9.0]);
         assert_eq!(firsts(&m), vec![1.0, 1.0, 2.0]);
+    }
+
+    #[test]
+    fn a_strided_window_reads_every_stride_th_call_back_from_the_current_one() {
+        let mut m = EpisodeMemory::with_stride(3, 2);
+        let window = |m: &EpisodeMemory, v: f32| -> Vec<f32> {
+            m.window_with(&entry(v))
+                .iter()
+                .map(|t| t.to_vec2::<f32>().unwrap()[0][0])
+                .collect()
+        };
+        // Before any call: the current entry fills the window (clamped at the episode start).
+        assert_eq!(window(&m, 0.0), vec![0.0; 3]);
+        m.push(entry(0.0));
+        assert_eq!(m.filled(), 1);
+        assert_eq!(window(&m, 1.0), vec![0.0, 0.0, 1.0]);
+        m.push(entry(1.0));
+        // Call 2's window reaches back 2 and 4 calls: call 0, and call 0 again (clamped).
+        assert_eq!(window(&m, 2.0), vec![0.0, 0.0, 2.0]);
+        assert_eq!(m.filled(), 1, "call 1 is not in the window after it");
+        m.push(entry(2.0));
+        assert_eq!(m.filled(), 2);
+        assert_eq!(window(&m, 3.0), vec![0.0, 1.0, 3.0]);
+        for v in [3.0, 4.0, 5.0] {
+            m.push(entry(v));
+        }
+        assert_eq!(window(&m, 6.0), vec![2.0, 4.0, 6.0]);
+        // The window after the newest push (call 5): calls 1, 3, 5; the buffer holds 5 calls.
+        assert_eq!(firsts(&m), vec![1.0, 3.0, 5.0]);
+        assert_eq!(m.filled(), 3);
+        assert_eq!(m.bytes(), 5 * 6 * 4);
+        assert_eq!(m.stacked().unwrap().unwrap().dims(), &[6, 3]);
+    }
+
+    #[test]
+    fn stride_one_is_the_plain_window() {
+        let (mut plain, mut strided) = (EpisodeMemory::new(4), EpisodeMemory::with_stride(4, 1));
+        for v in [1.0, 2.0, 3.0, 4.0, 5.0] {
+            plain.push(entry(v));
+            strided.push(entry(v));
+            assert_eq!(firsts(&plain), firsts(&strided));
+            assert_eq!(plain.filled(), strided.filled());
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! Offline open-loop replay: how far a checkpoint's action chunks are from the demonstrations.
 //!
 //! Each recorded episode is fed to the policy exactly as a client would serve it — one call
-//! every `action_horizon` frames, through [`Policy::step`] with the episode's own history — and
+//! every `actions_per_call` frames (the whole chunk unless the checkpoint says less), through [`Policy::step`] with the episode's own history — and
 //! each predicted chunk is compared with the next recorded actions. No simulator is involved,
 //! so this is the cheap check to run before a closed-loop evaluation: a policy whose chunks are
 //! no closer to the expert than the dataset's mean action has not learned to use its inputs.
@@ -106,7 +106,8 @@ pub fn replay(
     episodes: EpisodeRange,
 ) -> anyhow::Result<ReplayReport> {
     let cfg = policy.config();
-    let (k, a) = (cfg.action_head.action_horizon, cfg.embodiment.action_dim);
+    // One call per served chunk, as a client would call (the checkpoint's actions per call).
+    let (k, a) = (policy.actions_per_call(), cfg.embodiment.action_dim);
     let stats = policy.stats();
     let mut out = Vec::new();
     for (path, ds) in datasets {
