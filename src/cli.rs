@@ -224,6 +224,7 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
             "moment_tokens": c.hamlet.moment_tokens,
             "action_horizon": c.action_head.action_horizon,
             "inference_noise_scale": c.action_head.inference_noise_scale,
+            "actions_per_call": c.action_head.served_actions_per_call(),
             "action_dim": c.embodiment.action_dim,
             "state_dim": c.embodiment.state_dim,
             "feature_dim": c.feature_dim(),
@@ -247,8 +248,11 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
         c.hamlet.history_length, c.hamlet.moment_tokens
     );
     println!(
-        "action chunk   k = {} × {} dims; state {} dims",
-        c.action_head.action_horizon, c.embodiment.action_dim, c.embodiment.state_dim
+        "action chunk   k = {} × {} dims, served {} per call; state {} dims",
+        c.action_head.action_horizon,
+        c.embodiment.action_dim,
+        c.action_head.served_actions_per_call(),
+        c.embodiment.state_dim
     );
     let cams: Vec<String> = c
         .embodiment

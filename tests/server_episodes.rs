@@ -10,7 +10,9 @@ use hamlet::client::{actions, PolicyClient};
 use hamlet::model::policy::Policy;
 use hamlet::proto::v1::{ActRequest, PolicyMetadata};
 use prost::Message;
-use server_support::{frame, instruction, opts, policy, Slow, TestServer, INSTR};
+use server_support::{
+    frame, instruction, opts, policy, whole_chunk_policy, Slow, TestServer, INSTR,
+};
 use tonic::Code;
 
 async fn meta(c: &mut PolicyClient) -> PolicyMetadata {
@@ -68,28 +70,34 @@ async fn a_whole_episode() {
     server.stop().await.unwrap();
 }
 
-/// `--actions-per-call 4` on a 16-action model: metadata and every answer say 4 actions, and
-/// the history fills one entry per 4 calls (one per 16 executed steps, as trained).
+/// `--actions-per-call 8` on a 16-action model (the built-in model recommends 4): metadata and
+/// every answer say 8 actions, and the history fills one entry per 2 calls (one per 16
+/// executed steps, as trained).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn fewer_actions_per_call_are_served_and_reported() {
-    let mut quarter = Policy::builtin(None).unwrap();
-    quarter.set_actions_per_call(4).unwrap();
-    let quarter = Arc::new(quarter);
-    let server = TestServer::start_with(quarter.clone(), quarter, opts()).await;
+async fn a_chosen_actions_per_call_is_served_and_reported() {
+    let mut half = Policy::builtin(None).unwrap();
+    assert_ne!(
+        half.actions_per_call(),
+        8,
+        "the test must change the setting"
+    );
+    half.set_actions_per_call(8).unwrap();
+    let half = Arc::new(half);
+    let server = TestServer::start_with(half.clone(), half, opts()).await;
     let mut c = server.client().await;
     let m = meta(&mut c).await;
-    assert_eq!(m.action_horizon, 4);
+    assert_eq!(m.action_horizon, 8);
     let mut ep = c.start_episode(INSTR).await.unwrap();
     let mut filled = Vec::new();
-    for t in 0..10 {
+    for t in 0..6 {
         let r = ep.act(frame(&m, t)).await.unwrap();
         assert_eq!(
             r.actions.as_ref().unwrap().shape,
-            vec![4, m.action_dim as i64]
+            vec![8, m.action_dim as i64]
         );
         filled.push(r.history_filled);
     }
-    assert_eq!(filled, vec![1, 1, 1, 1, 2, 2, 2, 2, 3, 3]);
+    assert_eq!(filled, vec![1, 1, 2, 2, 3, 3]);
     server.stop().await.unwrap();
 }
 
@@ -139,7 +147,9 @@ async fn retries_replay_identical_bytes_and_leave_memory_alone() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn conflicts_and_gaps_name_the_expected_step() {
-    let server = TestServer::start(opts()).await;
+    // Whole chunks, so that `history_filled` shows each call that advanced the memory.
+    let p = whole_chunk_policy();
+    let server = TestServer::start_with(p.clone(), p, opts()).await;
     let mut c = server.client().await;
     let m = meta(&mut c).await;
     let mut raw = c.raw();
@@ -292,7 +302,8 @@ async fn stream_act_answers_like_unary_act() {
 /// A retry sent while the original is still computing waits for it and replays its answer.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_retry_racing_its_original_is_answered_once() {
-    let p = policy();
+    // Whole chunks, so that `history_filled` shows each call that advanced the memory.
+    let p = whole_chunk_policy();
     let server = TestServer::start_with(
         p.clone(),
         std::sync::Arc::new(Slow(p, Duration::from_millis(200))),

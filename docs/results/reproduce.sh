@@ -20,6 +20,9 @@
 #     Pick-and-Place Twice needs T >= 6 here, see docs/results/README.md, session 6)
 #   NOISE_SCALE=0 (`hamlet serve --noise-scale` of the evaluations: 0 = one deterministic
 #     chunk per observation, the built-in model's setting)
+#   ACTIONS_PER_CALL=16 (`hamlet serve --actions-per-call` of the evaluations, every policy
+#     alike: 16 = whole chunks, as session 6's table was served; the built-in model's setting
+#     is in src/model/builtin/config.json)
 #   SCENE_STEPS: vision pretraining (`hamlet train scene`: the backbone learns to make the
 #     simulator's scene vector linearly readable; 0 = none, the backbone stays at random init)
 #   FREEZE=backbone. (name prefixes frozen in base and multiframe: the pretrained backbone stays
@@ -56,6 +59,7 @@ MISS_RATE=${MISS_RATE:-0.5}
 PLACE_JITTER=${PLACE_JITTER:-0}
 HISTORY=${HISTORY:-4}
 NOISE_SCALE=${NOISE_SCALE:-0}
+ACTIONS_PER_CALL=${ACTIONS_PER_CALL:-16}
 FREEZE=${FREEZE-backbone.}
 STATE_DROPOUT=${STATE_DROPOUT:-0.3}
 WORK=${WORK:-runs/history-tasks}
@@ -148,7 +152,7 @@ pair hamlet_runs multiframe  # the multi-frame stage alone is about as long as b
 
 evaluate() {  # evaluate NAME CHECKPOINT PORT: serve it on PORT (metrics PORT+1000), run every task, stop it
   local name=$1 ckpt=$2 port=$3
-  RAYON_NUM_THREADS="$THREADS" "$HAMLET" serve --checkpoint "$ckpt" --noise-scale "$NOISE_SCALE" --listen "127.0.0.1:$port" --metrics-listen "127.0.0.1:$((port + 1000))" \
+  RAYON_NUM_THREADS="$THREADS" "$HAMLET" serve --checkpoint "$ckpt" --noise-scale "$NOISE_SCALE" --actions-per-call "$ACTIONS_PER_CALL" --listen "127.0.0.1:$port" --metrics-listen "127.0.0.1:$((port + 1000))" \
     > "$WORK/serve-$name.log" 2>&1 &
   local pid=$!
   timed "eval $name" "$PY" -m hamlet_client.eval --server "127.0.0.1:$port" --task all --trials "$TRIALS" \

@@ -67,18 +67,25 @@ pub(crate) fn print_and_save<R: serde::Serialize>(
 }
 
 /// The checkpoint to measure: a directory, or the built-in model when none is given.
+///
+/// Measured as the paper measures a policy step: one call per whole action chunk, so the history
+/// holds T entries. A checkpoint's `actions_per_call` (the built-in model's 4) is cleared here:
+/// it changes how often a call comes, not what one call costs, except that a strided history
+/// also keeps the calls between its entries, which the paper's memory column does not count.
 pub(crate) fn load_checkpoint(dir: Option<&Path>) -> anyhow::Result<(Checkpoint, String)> {
-    match dir {
+    let (mut ckpt, name) = match dir {
         Some(dir) => {
             let ckpt = Checkpoint::load(dir)
                 .with_context(|| format!("cannot load checkpoint {}", dir.display()))?;
-            Ok((ckpt, dir.display().to_string()))
+            (ckpt, dir.display().to_string())
         }
-        None => Ok((
+        None => (
             Checkpoint::builtin().context("cannot build the built-in model")?,
             "built-in".into(),
-        )),
-    }
+        ),
+    };
+    ckpt.config.action_head.actions_per_call = None;
+    Ok((ckpt, name))
 }
 
 /// The same checkpoint with only `config.hamlet.history_length` changed. The weights do not

@@ -631,6 +631,10 @@ mod tests {
             0.0 < lo && lo < hi && hi < 1.0,
             "state x range [{lo}, {hi}]"
         );
+        // The serving settings its results were measured with (README, Results).
+        let head = &ckpt.config.action_head;
+        assert_eq!(head.inference_noise_scale, 0.0);
+        assert_eq!((head.action_horizon, head.actions_per_call), (16, Some(4)));
         Policy::from_checkpoint(&ckpt, None).expect("the policy builds");
     }
 

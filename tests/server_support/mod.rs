@@ -24,6 +24,22 @@ pub fn policy() -> Arc<Policy> {
         .clone()
 }
 
+/// The built-in model served whole 16-action chunks: its history takes an entry at every call,
+/// so `history_filled` counts the calls that advanced the memory (the default, 4 actions per
+/// call, fills one entry per 4 calls).
+pub fn whole_chunk_policy() -> Arc<Policy> {
+    static POLICY: OnceLock<Arc<Policy>> = OnceLock::new();
+    POLICY
+        .get_or_init(|| {
+            let mut p = Policy::builtin(None).expect("built-in model loads");
+            let k = p.config().action_head.action_horizon;
+            p.set_actions_per_call(k)
+                .expect("the whole chunk is always allowed");
+            Arc::new(p)
+        })
+        .clone()
+}
+
 /// The real policy, each batch delayed first: keeps calls in flight long enough to observe.
 pub struct Slow(pub Arc<Policy>, pub Duration);
 

@@ -24,7 +24,8 @@ JSON output (``--json OUT``): for one task, an object::
      "episodes": [{"seed", "success", "partial_success", "steps", "calls", "episode_id"}]}
 
 For several tasks (``--task all`` or a comma-separated list), an object
-``{"server", "model", "seed", "trials", "tasks": [<one object per task>], "average":
+``{"server", "model", "memory_mode", "actions_per_call", "seed", "trials", "tasks": [<one object
+per task>], "average":
 {"success_rate", "partial_success_rate"}, "latency_ms": {...}}`` where ``average`` is the mean
 over tasks and ``latency_ms`` pools every act call.
 """
@@ -339,7 +340,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                   execute=args.execute, workers=args.workers, progress=bar)
                 )
 
-    print(f"server {args.server}, model {meta.model_name}, seed {args.seed}")
+    print(f"server {args.server}, model {meta.model_name}, {meta.action_horizon} actions per call, seed {args.seed}")
     print(format_table(results, meta))
     if args.json:
         if len(results) == 1 and args.task != "all" and "," not in args.task:
@@ -349,6 +350,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "server": args.server,
                 "model": meta.model_name,
                 "memory_mode": meta.memory_mode,
+                # the chunk length the server returns (hamlet serve --actions-per-call)
+                "actions_per_call": meta.action_horizon,
                 "seed": args.seed,
                 "trials": args.trials,
                 "tasks": [r.to_json() for r in results],

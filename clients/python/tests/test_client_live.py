@@ -60,7 +60,8 @@ def test_metadata_is_default_model(live_client: PolicyClient) -> None:
     meta = live_client.metadata()
     assert meta.model_name
     assert [(c.name, c.height, c.width) for c in meta.cameras] == [("table", 64, 64), ("wrist", 64, 64)]
-    assert (meta.state_dim, meta.action_dim, meta.action_horizon) == (4, 4, 16)
+    # the built-in model is served 4 actions per call (its config's action_head.actions_per_call)
+    assert (meta.state_dim, meta.action_dim, meta.action_horizon) == (4, 4, 4)
     assert (meta.history_length, meta.moment_tokens, meta.memory_mode) == (8, 4, "hamlet")
     assert len(meta.state_names) in (0, 4) and len(meta.action_names) in (0, 4)
 
@@ -69,15 +70,17 @@ def test_whole_episode(live_client: PolicyClient) -> None:
     ep = live_client.start_episode(instruction(live_client))
     assert ep.id and ep.history_length == 8
     filled = []
-    steps = ep.history_length + 2  # past the point where the window is full
+    # 4 of 16 actions per call: the history reads every 4th call (16 steps apart, as trained)
+    stride = 4
+    steps = ep.history_length * stride + 2  # past the point where the window is full
     for t in range(steps):
         actions = ep.act(*observation(t))
-        assert actions.shape == (16, 4) and actions.dtype == np.float32
+        assert actions.shape == (4, 4) and actions.dtype == np.float32
         assert np.all(np.isfinite(actions))
         assert ep.step == t + 1 and ep.last.step == t and ep.last_replayed is False
         assert ep.last_timing.total_ms > 0
         filled.append(ep.last.history_filled)
-    assert all(1 <= f <= 8 for f in filled) and filled == sorted(filled) and filled[-1] == 8
+    assert filled == [min(t // stride + 1, 8) for t in range(steps)]
     assert ep.end() == steps
     with pytest.raises(EpisodeNotFound) as err:
         live_client.end_episode(ep.id)

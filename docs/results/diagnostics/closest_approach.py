@@ -3,7 +3,7 @@
 Usage: python docs/results/diagnostics/closest_approach.py HOST:PORT TASK EPISODES
 
 Closed loop from seeds 6000...; runs until the policy first closes the gripper low (z < 0.15) or
-12 calls, and records the smallest xy distance between the fingers and the first object to grasp
+192 steps (12 whole chunks; counted in calls of the served chunk length), and records the smallest xy distance between the fingers and the first object to grasp
 (the cube; in Cover-and-Stack the nearest cup). A grasp needs < 0.025 (world.GRASP_TOL).
 """
 import sys, uuid, numpy as np, gymnasium as gym, hamlet_sim
@@ -12,6 +12,7 @@ addr, task, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
 env = gym.make(f"hamlet_sim/{task}-v0")
 ds, zs = [], []
 with PolicyClient(addr) as c:
+    calls = 192 // c.metadata().action_horizon
     for s in range(n):
         obs, _ = env.reset(seed=6000 + s)
         w = env.unwrapped.world
@@ -20,7 +21,7 @@ with PolicyClient(addr) as c:
         ep = c.start_episode(env.unwrapped.instruction, episode_id=f"closest-{s}-{uuid.uuid4().hex[:6]}")
         with ep:
             closed = False
-            for call in range(12):
+            for call in range(calls):
                 chunk = ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"])
                 for a in chunk:
                     d = float(np.hypot(*(w.grip[:2] - target)))

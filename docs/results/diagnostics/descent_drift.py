@@ -26,7 +26,8 @@ p = argparse.ArgumentParser()
 p.add_argument("server")
 p.add_argument("task")
 p.add_argument("episodes", type=int)
-p.add_argument("--calls", type=int, default=6)
+p.add_argument("--calls", type=int, default=None,
+               help="calls per episode at most (default: 96 steps' worth of the served chunk, 6 whole chunks)")
 args = p.parse_args()
 
 env = gym.make(f"hamlet_sim/{args.task}-v0")
@@ -34,6 +35,8 @@ width, band = GRIP_WIDTH["cube"], GRASP_BAND["cube"]
 kinds: dict[str, int] = {}
 rows = []  # cube x, mean dx, mean dy, offset x, offset y at the descent's start
 with PolicyClient(args.server) as client:
+    if args.calls is None:
+        args.calls = 96 // client.metadata().action_horizon
     for s in range(args.episodes):
         obs, _ = env.reset(seed=6000 + s)
         w = env.unwrapped.world

@@ -3,8 +3,8 @@
 Usage: python docs/results/diagnostics/open_loop.py HOST:PORT DATASET [--episodes N] [--every K]
 
 Replays each episode of a LeRobot dataset written by `python -m hamlet_sim.record` through the
-server: one episode per demonstration, a call every K frames (default 16, a whole chunk, as the
-evaluation runs) with that frame's images and state, so the memory sees what it sees in closed
+server: one episode per demonstration, a call every K frames (default: the actions one call
+returns, GetMetadata's action_horizon, which a client executes whole, as the evaluation runs) with that frame's images and state, so the memory sees what it sees in closed
 loop when the policy does exactly what the expert did. Each returned chunk is compared with the
 recorded actions of the next K frames.
 
@@ -45,7 +45,7 @@ def main() -> None:
     p.add_argument("server")
     p.add_argument("dataset", type=Path)
     p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--every", type=int, default=16)
+    p.add_argument("--every", type=int, default=None, help="frames between calls (default: the served chunk length)")
     args = p.parse_args()
 
     tasks = [json.loads(line)["task"] for line in (args.dataset / "meta/tasks.jsonl").read_text().splitlines() if line]
@@ -55,6 +55,8 @@ def main() -> None:
     errors: dict[str, list[np.ndarray]] = {}
     first: dict[str, list[np.ndarray]] = {}
     with PolicyClient(args.server) as client:
+        if args.every is None:
+            args.every = client.metadata().action_horizon
         for path in files:
             images, state, action = frames(path)
             ep = client.start_episode(tasks[0], episode_id=f"openloop-{path.stem}-{uuid.uuid4().hex[:6]}")
