@@ -401,18 +401,19 @@ mod tests {
         assert!(Cli::try_parse_from(["hamlet", "--memory-mode", "bogus"]).is_err());
     }
 
+    /// What `hamlet serve` with these flags (on free local ports) fails with.
+    async fn serve_error(flags: &[&str]) -> String {
+        let ports = ["--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0"];
+        let argv = std::iter::once("hamlet")
+            .chain(flags.iter().copied())
+            .chain(ports);
+        let cli = Cli::try_parse_from(argv).unwrap();
+        serve(cli.serve).await.unwrap_err().to_string()
+    }
+
     #[tokio::test]
     async fn a_bad_noise_scale_is_refused_before_serving() {
-        let cli = Cli::try_parse_from([
-            "hamlet",
-            "--noise-scale=-0.5",
-            "--listen",
-            "127.0.0.1:0",
-            "--metrics-listen",
-            "127.0.0.1:0",
-        ])
-        .unwrap();
-        let err = serve(cli.serve).await.unwrap_err().to_string();
+        let err = serve_error(&["--noise-scale=-0.5"]).await;
         assert!(
             err.contains("--noise-scale") && err.contains("-0.5"),
             "{err}"
@@ -421,17 +422,7 @@ mod tests {
 
     #[tokio::test]
     async fn an_actions_per_call_that_does_not_divide_the_chunk_is_refused_before_serving() {
-        let cli = Cli::try_parse_from([
-            "hamlet",
-            "--actions-per-call",
-            "5",
-            "--listen",
-            "127.0.0.1:0",
-            "--metrics-listen",
-            "127.0.0.1:0",
-        ])
-        .unwrap();
-        let err = serve(cli.serve).await.unwrap_err().to_string();
+        let err = serve_error(&["--actions-per-call", "5"]).await;
         assert!(
             err.contains("--actions-per-call") && err.contains("divide") && err.contains("got 5"),
             "{err}"
