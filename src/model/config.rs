@@ -333,6 +333,14 @@ impl PolicyConfig {
         }
     }
 
+    /// Steps of history the policy reads: T in `hamlet` and `multi_frame`, 1 in `single_frame`.
+    pub fn served_history_length(&self) -> usize {
+        match self.memory_mode {
+            MemoryMode::SingleFrame => 1,
+            _ => self.hamlet.history_length,
+        }
+    }
+
     /// Backbone feature width d (the language model's hidden size).
     pub fn feature_dim(&self) -> usize {
         self.language.hidden_size
@@ -434,11 +442,7 @@ impl PolicyConfig {
             ),
         )?;
         if let Some(k) = a.actions_per_call {
-            let history = match self.memory_mode {
-                MemoryMode::SingleFrame => 1,
-                _ => self.hamlet.history_length,
-            };
-            check_actions_per_call(k, a.action_horizon, history)
+            check_actions_per_call(k, a.action_horizon, self.served_history_length())
                 .map_err(|e| format!("action_head.actions_per_call: {e}"))?;
         }
         Ok(())

@@ -212,10 +212,7 @@ impl Policy {
 
     /// Steps of history the policy reads: T in `hamlet` and `multi_frame`, 1 in `single_frame`.
     pub fn history_length(&self) -> usize {
-        match self.config.memory_mode {
-            MemoryMode::SingleFrame => 1,
-            _ => self.config.hamlet.history_length,
-        }
+        self.config.served_history_length()
     }
 
     /// A fresh, empty history for a new episode.
