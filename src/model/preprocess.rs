@@ -48,6 +48,10 @@ pub enum PreprocessError {
         index: usize,
         value: f32,
     },
+    #[error(
+        "stats.json: \"{key}\".gripper_offsets is {value}: expected a clip radius ≥ 0 (0: no offsets)"
+    )]
+    StatsRadiusInvalid { key: &'static str, value: f32 },
     #[error("cannot read {path}: {cause}")]
     Io { path: String, cause: std::io::Error },
 }
@@ -219,6 +223,15 @@ impl SceneTargetStats {
                     value,
                 });
             }
+        }
+        // The radius decides whether the probes' targets include the gripper offsets and how
+        // they were clipped; a negative one describes no run (JSON cannot carry NaN, but a
+        // value built in code can).
+        if !(self.gripper_offsets.is_finite() && self.gripper_offsets >= 0.0) {
+            return Err(PreprocessError::StatsRadiusInvalid {
+                key: SCENE_TARGET_KEY,
+                value: self.gripper_offsets,
+            });
         }
         // A zero std would divide every target of that dimension by zero.
         match self.std.iter().enumerate().find(|(_, &v)| v <= 0.0) {
@@ -524,6 +537,23 @@ mod tests {
             err.contains("\"scene_probe.target\".std[1] is 0") && err.contains("> 0"),
             "{err}"
         );
+        let err = Stats::from_json(&with(
+            r#"{"mean": [0, 1], "std": [1, 2], "gripper_offsets": -0.1}"#,
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("\"scene_probe.target\".gripper_offsets is -0.1") && err.contains("≥ 0"),
+            "{err}"
+        );
+        // JSON has no NaN, so a NaN radius can only be built in code; the check still holds.
+        let nan_radius = SceneTargetStats {
+            mean: vec![0.0],
+            std: vec![1.0],
+            gripper_offsets: f32::NAN,
+        };
+        let err = nan_radius.check().unwrap_err().to_string();
+        assert!(err.contains("gripper_offsets is NaN"), "{err}");
         Ok(())
     }
 }
