@@ -23,6 +23,10 @@ from safetensors.numpy import load_file, save_file
 
 
 def main(a: Path, b: Path, out: Path) -> None:
+    for d in (a, b):
+        for f in ("model.safetensors", "config.json", "stats.json", "tokenizer.json"):
+            if not (d / f).is_file():
+                sys.exit(f"{d} is not a checkpoint directory: it has no {f}")
     if (a / "stats.json").read_text() != (b / "stats.json").read_text():
         sys.exit(f"{a}/stats.json and {b}/stats.json differ: the runs were normalized differently")
     wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")

@@ -519,29 +519,21 @@ mod tests {
                     "scene_probe.target": {target}}}"#
             )
         };
-        let err = Stats::from_json(&with(
-            r#"{"mean": [0, 1], "std": [1], "gripper_offsets": 0}"#,
-        ))
-        .unwrap_err()
-        .to_string();
+        let refusal = |target: &str| match Stats::from_json(&with(target)) {
+            Ok(_) => format!("loaded: {target}"),
+            Err(e) => e.to_string(),
+        };
+        let err = refusal(r#"{"mean": [0, 1], "std": [1], "gripper_offsets": 0}"#);
         assert!(
             err.contains("\"scene_probe.target\".std has 1 values, expected 2"),
             "{err}"
         );
-        let err = Stats::from_json(&with(
-            r#"{"mean": [0, 1], "std": [1, 0], "gripper_offsets": 0}"#,
-        ))
-        .unwrap_err()
-        .to_string();
+        let err = refusal(r#"{"mean": [0, 1], "std": [1, 0], "gripper_offsets": 0}"#);
         assert!(
             err.contains("\"scene_probe.target\".std[1] is 0") && err.contains("> 0"),
             "{err}"
         );
-        let err = Stats::from_json(&with(
-            r#"{"mean": [0, 1], "std": [1, 2], "gripper_offsets": -0.1}"#,
-        ))
-        .unwrap_err()
-        .to_string();
+        let err = refusal(r#"{"mean": [0, 1], "std": [1, 2], "gripper_offsets": -0.1}"#);
         assert!(
             err.contains("\"scene_probe.target\".gripper_offsets is -0.1") && err.contains("≥ 0"),
             "{err}"
