@@ -56,6 +56,8 @@ def average(checkpoints: list[Path], out: Path, weights: list[float]) -> str:
         for f in CHECKPOINT_FILES:
             if not (d / f).is_file():
                 raise AveragingError(f"{d} is not a checkpoint directory: it has no {f}")
+    if any(out.resolve() == d.resolve() for d in checkpoints):
+        raise AveragingError(f"OUT {out} is one of the checkpoints being averaged: name a new directory")
     first = checkpoints[0]
     for d in checkpoints[1:]:
         if (first / "stats.json").read_text() != (d / "stats.json").read_text():

@@ -102,3 +102,11 @@ def test_mismatched_checkpoints_are_refused(tmp_path, capsys):
     assert "it has no tokenizer.json" in capsys.readouterr().err
     assert avg.main([str(shape), str(tmp_path / "out")]) == 2
     assert "at least two checkpoints" in capsys.readouterr().err
+
+
+def test_out_may_not_be_an_input(tmp_path, three, capsys):
+    dirs, _ = three
+    before = (dirs[1] / "model.safetensors").read_bytes()
+    assert avg.main([str(dirs[0]), str(dirs[1]), str(dirs[1])]) == 2
+    assert "is one of the checkpoints being averaged" in capsys.readouterr().err
+    assert (dirs[1] / "model.safetensors").read_bytes() == before
