@@ -19,6 +19,15 @@ on those frames only ("near" rows; "n" is how many held-out frames that leaves).
 on: the ridge fit has 512 features from the moments, so 300 frames understate what is readable
 (session 11 used 2400 and 2000).
 
+The near field of random frames is small (20-30 held-out frames at 2400 layouts). With
+``PROBE_NEAR=N`` the probe also rolls the expert on N more layouts (seeds 60000...) and keeps,
+of each, one frame drawn at random among those where the open gripper is near an object of
+the slot ``PROBE_NEAR_SLOT`` (default 1: in Cover-and-Stack the nearest cup, the first grasp),
+and fits the offset on the first 80 % of them ("nearset" rows, n = the held-out 20 %).
+``PROBE_NEAR_GRIP=closed`` takes the frames with the gripper closed instead, i.e. carrying:
+with ``PROBE_NEAR_SLOT=0`` in Cover-and-Stack, the cube's offset while a cup is brought over
+it ("nearset0c" rows), what the cover needs to within world.COVER_TOL (0.03).
+
 Independent of the checkpoint's own ``scene_probe.*`` tensors (trained by ``hamlet train
 scene``): this asks whether the information is there for the action head to read.
 """
@@ -41,6 +50,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from linear_probe import load_safetensors, reference  # noqa: E402
 
 LAYOUTS, TRAIN = int(os.environ.get("PROBE_LAYOUTS", 400)), int(os.environ.get("PROBE_TRAIN", 300))
+NEAR_LAYOUTS, NEAR_SLOT = int(os.environ.get("PROBE_NEAR", 0)), int(os.environ.get("PROBE_NEAR_SLOT", 1))
+NEAR_GRIP = os.environ.get("PROBE_NEAR_GRIP", "open")
+if NEAR_GRIP not in ("open", "closed"):
+    sys.exit(f"PROBE_NEAR_GRIP must be 'open' or 'closed', got {NEAR_GRIP!r}")
 
 
 def frames(task: str) -> tuple[list[np.ndarray], np.ndarray, str]:
@@ -60,11 +73,11 @@ def frames(task: str) -> tuple[list[np.ndarray], np.ndarray, str]:
 
 
 def ridge_mae(
-    features: np.ndarray, targets: np.ndarray, lam: float = 1.0, keep: np.ndarray | None = None
+    features: np.ndarray, targets: np.ndarray, lam: float = 1.0, keep: np.ndarray | None = None, *, train: int
 ) -> np.ndarray:
-    """Held-out MAE of a ridge fit on the first TRAIN frames (of those ``keep`` selects)."""
+    """Held-out MAE of a ridge fit on the first ``train`` frames (of those ``keep`` selects)."""
     keep = np.ones(len(features), bool) if keep is None else keep
-    fit, test = np.flatnonzero(keep[:TRAIN]), TRAIN + np.flatnonzero(keep[TRAIN:])
+    fit, test = np.flatnonzero(keep[:train]), train + np.flatnonzero(keep[train:])
     f = (features - features[fit].mean(0)) / (features[fit].std(0) + 1e-8)
     a = np.c_[f, np.ones(len(f))]
     penalty = np.diag(np.r_[np.ones(f.shape[1]), 0.0])  # the intercept is not shrunk
@@ -73,18 +86,45 @@ def ridge_mae(
 
 
 NEAR, OPEN = 0.1, 0.6
+CLOSED = 0.95  # the fingers are fully open at 1.0; around a cup they read 0.8
 ON_IT = 4 * GRID  # closer than this the object is carried or the gripper is right above it
 
 
-def near_field(targets: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Object slot ``k``'s (x, y) offset from the gripper, and the frames where the open
-    gripper is near it."""
+def near_field(targets: np.ndarray, k: int, grip: str = "open") -> tuple[np.ndarray, np.ndarray]:
+    """Object slot ``k``'s (x, y) offset from the gripper, and the frames where the gripper,
+    open (> OPEN; or with ``grip="closed"`` not fully open, < CLOSED: closed or carrying), is
+    near it."""
     n_scene = len(hamlet_sim.SCENE_NAMES)
     offset = targets[:, 3 * k : 3 * k + 2] - targets[:, n_scene : n_scene + 2]
     dist = np.abs(offset).max(1)
     used = np.abs(targets[:, 3 * k : 3 * k + 2]).sum(1) > 0
-    return offset, used & (dist < NEAR) & (dist > ON_IT) & (targets[:, n_scene + 3] > OPEN)
+    g = targets[:, n_scene + 3]
+    return offset, used & (dist < NEAR) & (dist > ON_IT) & ((g > OPEN) if grip == "open" else (g < CLOSED))
 
+
+def near_frames(task: str) -> tuple[list[np.ndarray], np.ndarray]:
+    """One frame per layout (of NEAR_LAYOUTS) with the open gripper near slot NEAR_SLOT's object,
+    drawn uniformly among an expert episode's first 150 steps that qualify; layouts where none
+    does are skipped. Returns the images and the offsets (object minus gripper, x and y)."""
+    env = gym.make(f"hamlet_sim/{task}-v0")
+    rng = np.random.default_rng(11)
+    images, offsets = [], []
+    for s in range(NEAR_LAYOUTS):
+        obs, _ = env.reset(seed=60000 + s)
+        expert = hamlet_sim.make_expert(env, seed=60000 + s)
+        seen, rows = [], []
+        for _ in range(150):
+            seen.append(np.stack([obs["table"], obs["wrist"]]) / 255.0)
+            rows.append(np.r_[env.unwrapped.scene_state(), obs["state"]])
+            obs, _, terminated, truncated, _ = env.step(expert(obs))
+            if terminated or truncated:
+                break
+        offset, near = near_field(np.array(rows), NEAR_SLOT, NEAR_GRIP)
+        if near.any():
+            t = int(rng.choice(np.flatnonzero(near)))
+            images.append(seen[t])
+            offsets.append(offset[t])
+    return images, np.array(offsets)
 
 
 def main() -> None:
@@ -96,20 +136,25 @@ def main() -> None:
     names = list(hamlet_sim.SCENE_NAMES) + [f"grip.{n}" for n in hamlet_sim.STATE_NAMES]
     n_img = 2 * (cfg["vision"]["image_size"] // cfg["vision"]["patch_size"]) ** 2
     n_m = cfg["hamlet"]["moment_tokens"]
-    for task in tasks:
-        images, targets, instruction = frames(task)
-        words = instruction.lower().replace(",", "").replace(".", "").split()
-        ids = np.array([[vocab.get(w, 0) for w in words]])
+
+    def features(images: list[np.ndarray], ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         moments, pooled = [], []
         for img in images:
             out = reference.forward(weights, cfg, img[None], ids)[0]
             moments.append(out[-n_m:].reshape(-1))
             pooled.append(out[:n_img].mean(0))
+        return np.array(moments), np.array(pooled)
+
+    for task in tasks:
+        images, targets, instruction = frames(task)
+        words = instruction.lower().replace(",", "").replace(".", "").split()
+        ids = np.array([[vocab.get(w, 0) for w in words]])
+        moments, pooled = features(images, ids)
         varies = targets[:TRAIN].std(0) > 1e-3
         spread = np.abs(targets[TRAIN:] - targets[:TRAIN].mean(0)).mean(0)
         print(f"{task}: MAE on {LAYOUTS - TRAIN} held-out frames (table units); 'spread' = MAE of the mean")
         print(f"  {'dimension':12s} {'spread':>7s} {'moments':>8s} {'images':>7s}")
-        em, ei = ridge_mae(np.array(moments), targets), ridge_mae(np.array(pooled), targets)
+        em, ei = ridge_mae(moments, targets, train=TRAIN), ridge_mae(pooled, targets, train=TRAIN)
         for j in np.flatnonzero(varies):
             print(f"  {names[j]:12s} {spread[j]:7.3f} {em[j]:8.3f} {ei[j]:7.3f}")
         for k in range(SCENE_OBJECTS):
@@ -119,11 +164,23 @@ def main() -> None:
                 continue
             test = TRAIN + np.flatnonzero(near[TRAIN:])
             spread_k = np.abs(offset[test] - offset[:TRAIN][near[:TRAIN]].mean(0)).mean(0)
-            em_k = ridge_mae(np.array(moments), offset, keep=near)
-            ei_k = ridge_mae(np.array(pooled), offset, keep=near)
+            em_k = ridge_mae(moments, offset, keep=near, train=TRAIN)
+            ei_k = ridge_mae(pooled, offset, keep=near, train=TRAIN)
             for c in range(2):
                 label = f"near{k}.d{'xy'[c]}"
                 print(f"  {label:12s} {spread_k[c]:7.3f} {em_k[c]:8.3f} {ei_k[c]:7.3f}   n={n_test}")
+        if NEAR_LAYOUTS:
+            near_images, offset = near_frames(task)
+            fit = int(0.8 * len(near_images))
+            if fit < 20 or len(near_images) - fit < 5:
+                print(f"  nearset: only {len(near_images)} of {NEAR_LAYOUTS} layouts come near slot {NEAR_SLOT}; skipped")
+                continue
+            nm, ni = features(near_images, ids)
+            spread_n = np.abs(offset[fit:] - offset[:fit].mean(0)).mean(0)
+            em_n, ei_n = ridge_mae(nm, offset, train=fit), ridge_mae(ni, offset, train=fit)
+            for c in range(2):
+                label = f"nearset{NEAR_SLOT}{'' if NEAR_GRIP == 'open' else 'c'}.d{'xy'[c]}"
+                print(f"  {label:12s} {spread_n[c]:7.3f} {em_n[c]:8.3f} {ei_n[c]:7.3f}   n={len(near_images) - fit}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,80 @@
+"""docs/results/diagnostics/scene_probe.py: the ridge readout and the near-field frame set.
+
+Its numbers say how precisely a backbone tells where things are. They mean that only if the
+held-out error of the ridge fit is small for a target that is a linear function of the
+features and near the spread for one that is not, and if every frame of the near-field set
+really has the open gripper near the object it is about, with the offset measured from the
+simulator's own positions.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+DIAGNOSTICS = Path(__file__).resolve().parents[3] / "docs" / "results" / "diagnostics"
+
+
+@pytest.fixture(scope="module")
+def probe():
+    sys.path.insert(0, str(DIAGNOSTICS))
+    spec = importlib.util.spec_from_file_location("scene_probe", DIAGNOSTICS / "scene_probe.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_ridge_reads_a_linear_target_and_not_noise(probe) -> None:
+    rng = np.random.default_rng(0)
+    features = rng.normal(size=(600, 20))
+    linear = features @ rng.normal(size=(20, 2)) + 0.5
+    noise = rng.normal(size=(600, 2))
+    assert probe.ridge_mae(features, linear, train=500).max() < 0.05
+    spread = np.abs(noise[500:] - noise[:500].mean(0)).mean(0)
+    # no information: the held-out error is at least the spread's (minus a little overfitting luck)
+    assert (probe.ridge_mae(features, noise, train=500) > 0.9 * spread).all()
+
+
+def test_ridge_fits_only_on_the_kept_training_frames(probe) -> None:
+    rng = np.random.default_rng(1)
+    features = rng.normal(size=(400, 5))
+    target = features @ np.array([[1.0], [2.0], [0.0], [0.0], [-1.0]])
+    keep = np.ones(400, bool)
+    target[:100] += 50.0  # corrupted training frames, excluded below
+    keep[:100] = False
+    assert probe.ridge_mae(features, target, keep=keep, train=300)[0] < 0.05
+    assert probe.ridge_mae(features, target, train=300)[0] > 1.0
+
+
+def test_near_frames_are_near_the_slot_with_the_gripper_open(probe, monkeypatch) -> None:
+    import hamlet_sim
+
+    monkeypatch.setattr(probe, "NEAR_LAYOUTS", 6)
+    monkeypatch.setattr(probe, "NEAR_SLOT", 1)
+    images, offsets = probe.near_frames("CoverAndStack")
+    assert 1 <= len(images) <= 6 and offsets.shape == (len(images), 2)
+    for img in images:
+        assert img.shape == (2, 64, 64, 3) and 0.0 <= img.min() and img.max() <= 1.0
+    dist = np.abs(offsets).max(1)
+    assert (dist < probe.NEAR).all() and (dist > probe.ON_IT).all()
+
+    # the offsets are the nearest cup's position minus the gripper's, as the simulator has them:
+    # replay the first layout that qualified and find a frame with exactly that offset
+    env = hamlet_sim.make("CoverAndStack")
+    for s in range(6):
+        obs, _ = env.reset(seed=60000 + s)
+        expert = hamlet_sim.make_expert(env, seed=60000 + s)
+        world, near_cup = env.unwrapped.world, env.unwrapped.progress["nearest"]
+        seen = []
+        for _ in range(150):
+            seen.append(world.objects[near_cup].xy - np.asarray(obs["state"][:2], np.float64))
+            obs, _, terminated, truncated, _ = env.step(expert(obs))
+            if terminated or truncated:
+                break
+        if any(np.allclose(offsets[0], o, atol=1e-5) for o in seen):
+            return
+    pytest.fail("the first near-field offset matches no frame of the layouts it was drawn from")

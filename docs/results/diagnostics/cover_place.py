@@ -1,0 +1,84 @@
+"""Cover-and-Stack, the first cover: which cup a served policy takes, and how far from the cube it lets go.
+
+Usage: python docs/results/diagnostics/cover_place.py HOST:PORT EPISODES [--seed 9000]
+
+Closed loop from seeds S..., executing what the server returns, up to the task's step limit.
+Per episode, the first grasp of a cup (the nearest one, which the task asks for, or the other)
+and the first release of a cup after it: the xy distance from the cup's center to the cube's
+center when it is let go. A release covers the cube only within world.COVER_TOL (0.03), so
+this separates "takes the wrong cup" from "carries it but lets go beside the cube" from "never
+grasps a cup". The summary gives the counts, the quartiles of the release distance and the mean
+and spread of the signed offset (a bias, or scatter).
+"""
+
+from __future__ import annotations
+
+import argparse
+import uuid
+
+import gymnasium as gym
+import numpy as np
+
+import hamlet_sim  # noqa: F401  (registers the envs)
+from hamlet_client import PolicyClient
+from hamlet_sim.world import COVER_TOL
+
+
+def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
+    obs, _ = env.reset(seed=seed)
+    u = env.unwrapped
+    w = u.world
+    nearest = u.progress["nearest"]
+    out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None, "covered": False}
+    t, done = 0, False
+    with client.start_episode(u.instruction, episode_id=f"cover-{seed}-{uuid.uuid4().hex[:6]}") as ep:
+        while not done and t < u.step_limit:
+            for a in ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"]):
+                held_before = w.held
+                obs, _, terminated, truncated, info = env.step(np.clip(a, -1.0, 1.0).astype(np.float32))
+                t += 1
+                done = terminated or truncated
+                if out["grasped"] is None and w.held is not None and w.objects[w.held].kind == "cup":
+                    out["grasped"] = "nearest" if w.held == nearest else "other"
+                if out["grasped"] is not None and held_before is not None and w.held is None:
+                    cup = w.objects[held_before]
+                    offset = cup.xy - w.objects[0].xy
+                    out["release_offset"] = [float(offset[0]), float(offset[1])]
+                    out["release_distance"] = float(np.hypot(*offset))
+                    out["covered"] = bool(info["partial_success"])
+                    return out
+                if done:
+                    break
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("server")
+    p.add_argument("episodes", type=int)
+    p.add_argument("--seed", type=int, default=9000)
+    args = p.parse_args()
+    env = gym.make("hamlet_sim/CoverAndStack-v0")
+    rows = []
+    with PolicyClient(args.server) as client:
+        for s in range(args.episodes):
+            r = episode(client, env, args.seed + s)
+            rows.append(r)
+            d = "-" if r["release_distance"] is None else "{:.3f} (dx {:+.3f}, dy {:+.3f})".format(r["release_distance"], *r["release_offset"])
+            print(f"seed {r['seed']}: grasped {r['grasped'] or 'no cup'}, released {d} from the cube, covered {r['covered']}")
+    n = len(rows)
+    by = {k: sum(r["grasped"] == k for r in rows) for k in ("nearest", "other", None)}
+    dist = np.array([r["release_distance"] for r in rows if r["release_distance"] is not None])
+    print(f"{n} episodes: first cup grasped nearest {by['nearest']}, other {by['other']}, none {by[None]}; "
+          f"released {len(dist)}, within COVER_TOL {COVER_TOL} {int((dist <= COVER_TOL).sum())}, "
+          f"covered {sum(r['covered'] for r in rows)}")
+    if len(dist):
+        q = np.percentile(dist, [25, 50, 75])
+        offsets = np.array([r["release_offset"] for r in rows if r["release_offset"] is not None])
+        mean, std = offsets.mean(0), offsets.std(0)
+        print(f"release distance from the cube: quartiles {q[0]:.3f} / {q[1]:.3f} / {q[2]:.3f}; "
+              f"offset (cup - cube) mean dx {mean[0]:+.3f}, dy {mean[1]:+.3f}, std {std[0]:.3f}, {std[1]:.3f}")
+
+
+if __name__ == "__main__":
+    main()
