@@ -55,7 +55,8 @@ def test_near_frames_are_near_the_slot_with_the_gripper_open(probe, monkeypatch)
 
     monkeypatch.setattr(probe, "NEAR_LAYOUTS", 6)
     monkeypatch.setattr(probe, "NEAR_SLOT", 1)
-    images, offsets = probe.near_frames("CoverAndStack")
+    images, offsets, past = probe.near_frames("CoverAndStack")
+    assert past == []  # no PROBE_NEAR_HISTORY
     assert 1 <= len(images) <= 6 and offsets.shape == (len(images), 2)
     for img in images:
         assert img.shape == (2, 64, 64, 3) and 0.0 <= img.min() and img.max() <= 1.0
@@ -78,3 +79,24 @@ def test_near_frames_are_near_the_slot_with_the_gripper_open(probe, monkeypatch)
         if any(np.allclose(offsets[0], o, atol=1e-5) for o in seen):
             return
     pytest.fail("the first near-field offset matches no frame of the layouts it was drawn from")
+
+
+def test_near_history_is_clamped_at_the_episode_start(probe, monkeypatch) -> None:
+    import hamlet_sim
+
+    monkeypatch.setattr(probe, "NEAR_LAYOUTS", 4)
+    monkeypatch.setattr(probe, "NEAR_SLOT", 0)
+    monkeypatch.setattr(probe, "NEAR_GRIP", "closed")
+    monkeypatch.setattr(probe, "NEAR_HISTORY", [1, 10_000])
+    images, offsets, past = probe.near_frames("CoverAndStack")
+    assert len(images) >= 1 and [len(p) for p in past] == [len(images)] * 2
+    env = hamlet_sim.make("CoverAndStack")
+    starts = []
+    for s in range(4):
+        obs, _ = env.reset(seed=60000 + s)
+        starts.append(np.stack([obs["table"], obs["wrist"]]) / 255.0)
+    # 10,000 steps back is before any episode's start: every such frame is a layout's first one
+    for img in past[1]:
+        assert any(np.array_equal(img, s) for s in starts)
+    # one step back is not: a carrying frame is never an episode's first
+    assert not any(np.array_equal(img, s) for img in past[0] for s in starts)

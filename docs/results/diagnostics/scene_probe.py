@@ -52,6 +52,9 @@ from linear_probe import load_safetensors, reference  # noqa: E402
 LAYOUTS, TRAIN = int(os.environ.get("PROBE_LAYOUTS", 400)), int(os.environ.get("PROBE_TRAIN", 300))
 NEAR_LAYOUTS, NEAR_SLOT = int(os.environ.get("PROBE_NEAR", 0)), int(os.environ.get("PROBE_NEAR_SLOT", 1))
 NEAR_GRIP = os.environ.get("PROBE_NEAR_GRIP", "open")
+#: steps back (e.g. "16,32,48", the memory's spacing) whose moment outputs join the near set's
+#: current ones in a second fit: is what the current frame hides readable from the history?
+NEAR_HISTORY = [int(v) for v in os.environ.get("PROBE_NEAR_HISTORY", "").split(",") if v]
 if NEAR_GRIP not in ("open", "closed"):
     sys.exit(f"PROBE_NEAR_GRIP must be 'open' or 'closed', got {NEAR_GRIP!r}")
 
@@ -102,13 +105,16 @@ def near_field(targets: np.ndarray, k: int, grip: str = "open") -> tuple[np.ndar
     return offset, used & (dist < NEAR) & (dist > ON_IT) & ((g > OPEN) if grip == "open" else (g < CLOSED))
 
 
-def near_frames(task: str) -> tuple[list[np.ndarray], np.ndarray]:
-    """One frame per layout (of NEAR_LAYOUTS) with the open gripper near slot NEAR_SLOT's object,
+def near_frames(task: str) -> tuple[list[np.ndarray], np.ndarray, list[list[np.ndarray]]]:
+    """One frame per layout (of NEAR_LAYOUTS) with the gripper near slot NEAR_SLOT's object,
     drawn uniformly among an expert episode's first 150 steps that qualify; layouts where none
-    does are skipped. Returns the images and the offsets (object minus gripper, x and y)."""
+    does are skipped. Returns the images, the offsets (object minus gripper, x and y) and, per
+    NEAR_HISTORY entry h, the images h steps earlier (clamped at the episode start, as training
+    samples are)."""
     env = gym.make(f"hamlet_sim/{task}-v0")
     rng = np.random.default_rng(11)
     images, offsets = [], []
+    past: list[list[np.ndarray]] = [[] for _ in NEAR_HISTORY]
     for s in range(NEAR_LAYOUTS):
         obs, _ = env.reset(seed=60000 + s)
         expert = hamlet_sim.make_expert(env, seed=60000 + s)
@@ -124,7 +130,9 @@ def near_frames(task: str) -> tuple[list[np.ndarray], np.ndarray]:
             t = int(rng.choice(np.flatnonzero(near)))
             images.append(seen[t])
             offsets.append(offset[t])
-    return images, np.array(offsets)
+            for back, h in zip(past, NEAR_HISTORY):
+                back.append(seen[max(0, t - h)])
+    return images, np.array(offsets), past
 
 
 def main() -> None:
@@ -170,7 +178,7 @@ def main() -> None:
                 label = f"near{k}.d{'xy'[c]}"
                 print(f"  {label:12s} {spread_k[c]:7.3f} {em_k[c]:8.3f} {ei_k[c]:7.3f}   n={n_test}")
         if NEAR_LAYOUTS:
-            near_images, offset = near_frames(task)
+            near_images, offset, past = near_frames(task)
             fit = int(0.8 * len(near_images))
             if fit < 20 or len(near_images) - fit < 5:
                 print(f"  nearset: only {len(near_images)} of {NEAR_LAYOUTS} layouts come near slot {NEAR_SLOT}; skipped")
@@ -181,6 +189,14 @@ def main() -> None:
             for c in range(2):
                 label = f"nearset{NEAR_SLOT}{'' if NEAR_GRIP == 'open' else 'c'}.d{'xy'[c]}"
                 print(f"  {label:12s} {spread_n[c]:7.3f} {em_n[c]:8.3f} {ei_n[c]:7.3f}   n={len(near_images) - fit}")
+            if past:
+                # the current moments and those of the frames h steps back, side by side
+                history = np.concatenate([nm] + [features(back, ids)[0] for back in past], axis=1)
+                eh = ridge_mae(history, offset, train=fit)
+                for c in range(2):
+                    label = f"+hist.d{'xy'[c]}"
+                    print(f"  {label:12s} {spread_n[c]:7.3f} {eh[c]:8.3f} {'-':>7s}   n={len(near_images) - fit}, "
+                          f"moments of now and {','.join(map(str, NEAR_HISTORY))} steps back")
 
 
 if __name__ == "__main__":
