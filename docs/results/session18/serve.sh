@@ -1,0 +1,16 @@
+# Sourced by the session's scripts: start_server PORT LOG [hamlet serve flags…] starts the
+# release binary on 127.0.0.1:PORT (metrics on PORT+1000), waits until it answers, and stops
+# it when the calling script exits.
+start_server() {
+  local port=$1 log=$2
+  shift 2
+  target/release/hamlet serve --listen 127.0.0.1:$port --metrics-listen 127.0.0.1:$((port + 1000)) --threads 1 "$@" > "$log" 2>&1 &
+  SERVER=$!
+  trap 'kill $SERVER' EXIT
+  for _ in $(seq 60); do
+    python -c "import grpc; grpc.channel_ready_future(grpc.insecure_channel('127.0.0.1:$port')).result(timeout=1)" 2>/dev/null && return 0
+    sleep 1
+  done
+  echo "hamlet serve on port $port did not come up; see $log" >&2
+  return 1
+}
