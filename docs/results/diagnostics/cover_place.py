@@ -7,8 +7,9 @@ Per episode, the first grasp of a cup (the nearest one, which the task asks for,
 and the first release of a cup after it: the xy distance from the cup's center to the cube's
 center when it is let go. A release covers the cube only within world.COVER_TOL (0.03), so
 this separates "takes the wrong cup" from "carries it but lets go beside the cube" from "never
-grasps a cup". The summary gives the counts, the quartiles of the release distance and the mean
-and spread of the signed offset (a bias, or scatter).
+grasps a cup". The summary gives the counts, the quartiles of the release distance, the mean
+and spread of the signed offset (a bias, or scatter), and the offset split along the carry
+(from where the cup was grasped to the cube: negative means let go short) and across it.
 """
 
 from __future__ import annotations
@@ -29,7 +30,9 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
     u = env.unwrapped
     w = u.world
     nearest = u.progress["nearest"]
-    out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None, "covered": False}
+    out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None,
+                 "along": None, "across": None, "covered": False}
+    grasped_at = None
     t, done = 0, False
     with client.start_episode(u.instruction, episode_id=f"cover-{seed}-{uuid.uuid4().hex[:6]}") as ep:
         while not done and t < u.step_limit:
@@ -40,11 +43,18 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
                 done = terminated or truncated
                 if out["grasped"] is None and w.held is not None and w.objects[w.held].kind == "cup":
                     out["grasped"] = "nearest" if w.held == nearest else "other"
+                    grasped_at = w.objects[w.held].xy.copy()
                 if out["grasped"] is not None and held_before is not None and w.held is None:
                     cup = w.objects[held_before]
                     offset = cup.xy - w.objects[0].xy
                     out["release_offset"] = [float(offset[0]), float(offset[1])]
                     out["release_distance"] = float(np.hypot(*offset))
+                    # the offset along the carry (grasp point -> cube; < 0: let go short) and across it
+                    carry = w.objects[0].xy - grasped_at
+                    if np.hypot(*carry) > 1e-6:
+                        u_along = carry / np.hypot(*carry)
+                        out["along"] = float(offset @ u_along)
+                        out["across"] = float(offset[0] * u_along[1] - offset[1] * u_along[0])
                     out["covered"] = bool(info["partial_success"])
                     return out
                 if done:
@@ -78,6 +88,10 @@ def main() -> None:
         mean, std = offsets.mean(0), offsets.std(0)
         print(f"release distance from the cube: quartiles {q[0]:.3f} / {q[1]:.3f} / {q[2]:.3f}; "
               f"offset (cup - cube) mean dx {mean[0]:+.3f}, dy {mean[1]:+.3f}, std {std[0]:.3f}, {std[1]:.3f}")
+        along = np.array([r["along"] for r in rows if r["along"] is not None])
+        across = np.array([r["across"] for r in rows if r["across"] is not None])
+        print(f"along the carry (grasp point -> cube, < 0 short): mean {along.mean():+.3f}, std {along.std():.3f}, "
+              f"short in {int((along < 0).sum())} of {len(along)}; across it: mean {across.mean():+.3f}, std {across.std():.3f}")
 
 
 if __name__ == "__main__":
