@@ -9,7 +9,9 @@ center when it is let go. A release covers the cube only within world.COVER_TOL 
 this separates "takes the wrong cup" from "carries it but lets go beside the cube" from "never
 grasps a cup". The summary gives the counts, the quartiles of the release distance, the mean
 and spread of the signed offset (a bias, or scatter), and the offset split along the carry
-(from where the cup was grasped to the cube: negative means let go short) and across it.
+(from where the cup was grasped to the cube: negative means let go short) and across it, and
+how many steps before the release the carried cup had hidden the cube from both cameras, and
+how much of the cube the cameras show at the release.
 """
 
 from __future__ import annotations
@@ -25,14 +27,21 @@ from hamlet_client import PolicyClient
 from hamlet_sim.world import COVER_TOL
 
 
+def blue_pixels(image: np.ndarray) -> int:
+    """Pixels of an RGB image in the cube's blue (both of its shades; the cups are red)."""
+    img = image.astype(int)
+    return int(((img[..., 2] > img[..., 0] + 40) & (img[..., 2] > img[..., 1] + 20)).sum())
+
+
 def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
     obs, _ = env.reset(seed=seed)
     u = env.unwrapped
     w = u.world
     nearest = u.progress["nearest"]
     out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None,
-                 "along": None, "across": None, "covered": False}
-    grasped_at = None
+                 "along": None, "across": None, "covered": False, "steps_hidden": None,
+                 "cube_pixels": None}
+    grasped_at, hidden_at = None, None
     t, done = 0, False
     with client.start_episode(u.instruction, episode_id=f"cover-{seed}-{uuid.uuid4().hex[:6]}") as ep:
         while not done and t < u.step_limit:
@@ -44,6 +53,9 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
                 if out["grasped"] is None and w.held is not None and w.objects[w.held].kind == "cup":
                     out["grasped"] = "nearest" if w.held == nearest else "other"
                     grasped_at = w.objects[w.held].xy.copy()
+                if grasped_at is not None and hidden_at is None and w.held is not None:
+                    if blue_pixels(obs["table"]) + blue_pixels(obs["wrist"]) == 0:
+                        hidden_at = t  # the carried cup now hides the cube from both cameras
                 if out["grasped"] is not None and held_before is not None and w.held is None:
                     cup = w.objects[held_before]
                     offset = cup.xy - w.objects[0].xy
@@ -56,6 +68,8 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
                         out["along"] = float(offset @ u_along)
                         out["across"] = float(offset[0] * u_along[1] - offset[1] * u_along[0])
                     out["covered"] = bool(info["partial_success"])
+                    out["steps_hidden"] = None if hidden_at is None else t - hidden_at
+                    out["cube_pixels"] = [blue_pixels(obs["table"]), blue_pixels(obs["wrist"])]
                     return out
                 if done:
                     break
@@ -92,6 +106,14 @@ def main() -> None:
         across = np.array([r["across"] for r in rows if r["across"] is not None])
         print(f"along the carry (grasp point -> cube, < 0 short): mean {along.mean():+.3f}, std {along.std():.3f}, "
               f"short in {int((along < 0).sum())} of {len(along)}; across it: mean {across.mean():+.3f}, std {across.std():.3f}")
+        hidden = [r["steps_hidden"] for r in rows if r["release_distance"] is not None]
+        gaps = np.array([h for h in hidden if h is not None])
+        print(f"the cube vanished from both cameras before the release in {len(gaps)} of {len(hidden)}"
+              + (f", the release coming a median {np.median(gaps):.0f} steps later (quartiles "
+                 f"{np.percentile(gaps, 25):.0f} / {np.percentile(gaps, 75):.0f})" if len(gaps) else ""))
+        seen = np.array([r["cube_pixels"] for r in rows if r["cube_pixels"] is not None])
+        print(f"cube pixels in view at the release (table / wrist; 25 / ~180 when unoccluded): median "
+              f"{np.median(seen[:, 0]):.0f} / {np.median(seen[:, 1]):.0f}; none in either in {int((seen.sum(1) == 0).sum())} of {len(seen)}")
 
 
 if __name__ == "__main__":

@@ -20,11 +20,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 DIAGNOSTICS = HERE.parent / "diagnostics"
 sys.path.insert(0, str(DIAGNOSTICS))
-sys.path.insert(0, str(HERE))
 spec = importlib.util.spec_from_file_location("scene_probe", DIAGNOSTICS / "scene_probe.py")
 probe = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(probe)
-from occlusion import blue_pixels  # noqa: E402
+from cover_place import blue_pixels  # noqa: E402
 
 
 def main() -> None:

@@ -9,15 +9,14 @@ visible pixel (it is hidden from there on), and the mean over layouts.
 """
 
 import sys
+from pathlib import Path
 
 import numpy as np
 
 import hamlet_sim
 
-
-def blue_pixels(table: np.ndarray) -> int:
-    img = table.astype(int)
-    return int(((img[..., 2] > img[..., 0] + 40) & (img[..., 2] > img[..., 1] + 20)).sum())
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "diagnostics"))
+from cover_place import blue_pixels  # noqa: E402
 
 
 def main() -> None:
