@@ -11,7 +11,7 @@ grasps a cup". The summary gives the counts, the quartiles of the release distan
 and spread of the signed offset (a bias, or scatter), and the offset split along the carry
 (from where the cup was grasped to the cube: negative means let go short) and across it, and
 how many steps before the release the carried cup had hidden the cube from both cameras, and
-how much of the cube the cameras show at the release.
+how much of the cube the cameras show at the release, and how high the gripper is then.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
     nearest = u.progress["nearest"]
     out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None,
                  "along": None, "across": None, "covered": False, "steps_hidden": None,
-                 "cube_pixels": None}
+                 "cube_pixels": None, "release_z": None}
     grasped_at, hidden_at = None, None
     t, done = 0, False
     with client.start_episode(u.instruction, episode_id=f"cover-{seed}-{uuid.uuid4().hex[:6]}") as ep:
@@ -70,6 +70,7 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
                     out["covered"] = bool(info["partial_success"])
                     out["steps_hidden"] = None if hidden_at is None else t - hidden_at
                     out["cube_pixels"] = [blue_pixels(obs["table"]), blue_pixels(obs["wrist"])]
+                    out["release_z"] = float(w.grip[2])
                     return out
                 if done:
                     break
@@ -114,6 +115,9 @@ def main() -> None:
         seen = np.array([r["cube_pixels"] for r in rows if r["cube_pixels"] is not None])
         print(f"cube pixels in view at the release (table / wrist; 25 / ~180 when unoccluded): median "
               f"{np.median(seen[:, 0]):.0f} / {np.median(seen[:, 1]):.0f}; none in either in {int((seen.sum(1) == 0).sum())} of {len(seen)}")
+        z = np.array([r["release_z"] for r in rows if r["release_z"] is not None])
+        print(f"gripper height at the release: quartiles {np.percentile(z, 25):.2f} / {np.median(z):.2f} / "
+              f"{np.percentile(z, 75):.2f} (the expert descends to about 0.06 before letting go)")
 
 
 if __name__ == "__main__":
