@@ -11,7 +11,8 @@ grasps a cup". The summary gives the counts, the quartiles of the release distan
 and spread of the signed offset (a bias, or scatter), and the offset split along the carry
 (from where the cup was grasped to the cube: negative means let go short) and across it, and
 how many steps before the release the carried cup had hidden the cube from both cameras, and
-how much of the cube the cameras show at the release, and how high the gripper is then.
+how much of the cube the cameras show at the release and when the carry starts its descent,
+and how high the gripper is at the release.
 """
 
 from __future__ import annotations
@@ -27,6 +28,10 @@ from hamlet_client import PolicyClient
 from hamlet_sim.world import COVER_TOL
 
 
+#: heights that mark a carry: lifted above LIFT_Z, then descending once below DESCENT_Z
+LIFT_Z, DESCENT_Z = 0.3, 0.25
+
+
 def blue_pixels(image: np.ndarray) -> int:
     """Pixels of an RGB image in the cube's blue (both of its shades; the cups are red)."""
     img = image.astype(int)
@@ -40,8 +45,8 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
     nearest = u.progress["nearest"]
     out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None,
                  "along": None, "across": None, "covered": False, "steps_hidden": None,
-                 "cube_pixels": None, "release_z": None}
-    grasped_at, hidden_at = None, None
+                 "cube_pixels": None, "release_z": None, "descent": None}
+    grasped_at, hidden_at, lifted = None, None, False
     t, done = 0, False
     with client.start_episode(u.instruction, episode_id=f"cover-{seed}-{uuid.uuid4().hex[:6]}") as ep:
         while not done and t < u.step_limit:
@@ -53,6 +58,14 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
                 if out["grasped"] is None and w.held is not None and w.objects[w.held].kind == "cup":
                     out["grasped"] = "nearest" if w.held == nearest else "other"
                     grasped_at = w.objects[w.held].xy.copy()
+                if grasped_at is not None and w.held is not None and out["descent"] is None:
+                    # the carry's descent: the first step below DESCENT_Z after the lift above LIFT_Z
+                    lifted = lifted or w.grip[2] > LIFT_Z
+                    if lifted and w.grip[2] < DESCENT_Z:
+                        out["descent"] = {
+                            "distance": float(np.hypot(*(w.objects[w.held].xy - w.objects[0].xy))),
+                            "cube_pixels": [blue_pixels(obs["table"]), blue_pixels(obs["wrist"])],
+                        }
                 if grasped_at is not None and hidden_at is None and w.held is not None:
                     if blue_pixels(obs["table"]) + blue_pixels(obs["wrist"]) == 0:
                         hidden_at = t  # the carried cup now hides the cube from both cameras
@@ -113,8 +126,15 @@ def main() -> None:
               + (f", the release coming a median {np.median(gaps):.0f} steps later (quartiles "
                  f"{np.percentile(gaps, 25):.0f} / {np.percentile(gaps, 75):.0f})" if len(gaps) else ""))
         seen = np.array([r["cube_pixels"] for r in rows if r["cube_pixels"] is not None])
-        print(f"cube pixels in view at the release (table / wrist; 25 / ~180 when unoccluded): median "
+        print(f"cube pixels in view at the release (table / wrist; about 25 / 180 unoccluded and near): median "
               f"{np.median(seen[:, 0]):.0f} / {np.median(seen[:, 1]):.0f}; none in either in {int((seen.sum(1) == 0).sum())} of {len(seen)}")
+        desc = [r["descent"] for r in rows if r["release_distance"] is not None and r["descent"] is not None]
+        if desc:
+            dd = np.array([d["distance"] for d in desc])
+            px = np.array([d["cube_pixels"] for d in desc])
+            print(f"at the carry's descent (first step below z {DESCENT_Z} after the lift), in {len(desc)} of the releases: "
+                  f"distance to the cube median {np.median(dd):.3f}; cube pixels table / wrist median "
+                  f"{np.median(px[:, 0]):.0f} / {np.median(px[:, 1]):.0f}, none in either in {int((px.sum(1) == 0).sum())}")
         z = np.array([r["release_z"] for r in rows if r["release_z"] is not None])
         print(f"gripper height at the release: quartiles {np.percentile(z, 25):.2f} / {np.median(z):.2f} / "
               f"{np.percentile(z, 75):.2f} (the expert descends to about 0.06 before letting go)")
