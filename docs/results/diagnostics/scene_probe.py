@@ -75,17 +75,31 @@ def frames(task: str) -> tuple[list[np.ndarray], np.ndarray, str]:
     return images, np.array(targets), env.unwrapped.instruction
 
 
-def ridge_mae(
+def ridge_errors(
     features: np.ndarray, targets: np.ndarray, lam: float = 1.0, keep: np.ndarray | None = None, *, train: int
-) -> np.ndarray:
-    """Held-out MAE of a ridge fit on the first ``train`` frames (of those ``keep`` selects)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Held-out absolute errors of a ridge fit on the first ``train`` frames (of those ``keep``
+    selects): ``(errors [n_test, dims], the held-out frames' indices)``."""
     keep = np.ones(len(features), bool) if keep is None else keep
     fit, test = np.flatnonzero(keep[:train]), train + np.flatnonzero(keep[train:])
     f = (features - features[fit].mean(0)) / (features[fit].std(0) + 1e-8)
     a = np.c_[f, np.ones(len(f))]
     penalty = np.diag(np.r_[np.ones(f.shape[1]), 0.0])  # the intercept is not shrunk
     w = np.linalg.solve(a[fit].T @ a[fit] + lam * penalty, a[fit].T @ targets[fit])
-    return np.abs(a[test] @ w - targets[test]).mean(0)
+    return np.abs(a[test] @ w - targets[test]), test
+
+
+def ridge_mae(
+    features: np.ndarray, targets: np.ndarray, lam: float = 1.0, keep: np.ndarray | None = None, *, train: int
+) -> np.ndarray:
+    """Held-out MAE per dimension of :func:`ridge_errors`."""
+    return ridge_errors(features, targets, lam, keep, train=train)[0].mean(0)
+
+
+def instruction_ids(instruction: str, vocab: dict[str, int]) -> np.ndarray:
+    """``[1, words]`` token ids of an instruction, normalized as the server's tokenizer does."""
+    words = instruction.lower().replace(",", "").replace(".", "").split()
+    return np.array([[vocab.get(w, 0) for w in words]])
 
 
 NEAR, OPEN = 0.1, 0.6
@@ -155,8 +169,7 @@ def main() -> None:
 
     for task in tasks:
         images, targets, instruction = frames(task)
-        words = instruction.lower().replace(",", "").replace(".", "").split()
-        ids = np.array([[vocab.get(w, 0) for w in words]])
+        ids = instruction_ids(instruction, vocab)
         moments, pooled = features(images, ids)
         varies = targets[:TRAIN].std(0) > 1e-3
         spread = np.abs(targets[TRAIN:] - targets[:TRAIN].mean(0)).mean(0)

@@ -1,13 +1,13 @@
 """Cover-and-Stack: the cube's offset from a carried cup, read from the backbone, split by
-whether the table camera still shows the cube.
+whether either camera still shows the cube.
 
 Usage: .venv/bin/python docs/results/session18/carry_readout.py CHECKPOINT_DIR [LAYOUTS]
 
 scene_probe.py's near set with PROBE_NEAR_SLOT=0 PROBE_NEAR_GRIP=closed (one carrying frame
 per layout, seeds 60000...), ridge fits from the moment outputs alone and with the moments of
 the frames 16, 32 and 48 steps earlier, fitted on 80 %; the held-out mean absolute error is
-reported separately for the frames where the cube still has pixels in the table image and
-those where the carried cup hides it (occlusion.py's blue-pixel count).
+reported separately for the frames where the cube still has pixels in the table or wrist image
+and those where the carried cup hides it from both (cover_place.py's blue-pixel count).
 """
 
 import importlib.util
@@ -15,6 +15,7 @@ import json
 import sys
 from pathlib import Path
 
+import hamlet_sim
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
@@ -33,26 +34,29 @@ def main() -> None:
     weights = {k: v.astype(np.float64) for k, v in probe.load_safetensors(ckpt / "model.safetensors").items()}
     cfg = json.loads((ckpt / "config.json").read_text())
     vocab = json.loads((ckpt / "tokenizer.json").read_text())["model"]["vocab"]
-    instruction = "cover the cube with the nearest cup then stack the other cup on top"
-    ids = np.array([[vocab.get(w, 0) for w in instruction.split()]])
+    ids = probe.instruction_ids(hamlet_sim.make("CoverAndStack").unwrapped.instruction, vocab)
     n_m = cfg["hamlet"]["moment_tokens"]
 
     def moments(images):
         return np.array([probe.reference.forward(weights, cfg, img[None], ids)[0][-n_m:].reshape(-1) for img in images])
 
     images, offset, past = probe.near_frames("CoverAndStack")
-    visible = np.array([blue_pixels(np.rint(img[0] * 255).astype(np.uint8)) > 0 for img in images])
+    visible = np.array([
+        sum(blue_pixels(np.rint(view * 255).astype(np.uint8)) for view in img) > 0 for img in images
+    ])
+    distance = np.hypot(*offset.T)
+    print(f"{len(images)} carrying frames within {probe.NEAR} of the cube: the cube is in neither camera in "
+          f"{(~visible).mean() * 100:.0f} % (median distance {np.median(distance[~visible]):.3f}; "
+          f"in view: {np.median(distance[visible]) if visible.any() else float('nan'):.3f})")
     now = moments(images)
     history = np.concatenate([now] + [moments(back) for back in past], axis=1)
     fit = int(0.8 * len(images))
-    test = np.arange(fit, len(images))
     for name, feats in (("moments now", now), ("moments now, -16, -32, -48", history)):
-        f = (feats - feats[:fit].mean(0)) / (feats[:fit].std(0) + 1e-8)
-        a = np.c_[f, np.ones(len(f))]
-        penalty = np.diag(np.r_[np.ones(f.shape[1]), 0.0])
-        w = np.linalg.solve(a[:fit].T @ a[:fit] + penalty, a[:fit].T @ offset[:fit])
-        err = np.abs(a[test] @ w - offset[test])
+        err, test = probe.ridge_errors(feats, offset, train=fit)
         for label, keep in (("cube in view", visible[test]), ("cube hidden", ~visible[test])):
+            if not keep.any():
+                print(f"{name:28s} {label:13s} n=   0")
+                continue
             e, o = err[keep], offset[test][keep]
             spread = np.abs(o - offset[:fit].mean(0)).mean(0)
             print(f"{name:28s} {label:13s} n={keep.sum():4d}  MAE dx {e[:, 0].mean():.3f} dy {e[:, 1].mean():.3f}"

@@ -4,8 +4,9 @@ Usage: .venv/bin/python docs/results/session18/occlusion.py [LAYOUTS]
 
 Rolls the scripted expert on Cover-and-Stack layouts (seeds 60000...) and, at every step while
 the nearest cup is carried, counts the table image's cube-blue pixels beside the cup's xy
-distance from the cube. Prints, per layout, the largest distance at which the cube has no
-visible pixel (it is hidden from there on), and the mean over layouts.
+distance from the cube. Prints, per layout, the distance at the first step with no cube pixel
+(it stays hidden from there on; the expert moves 3-4 cm a step, so the true edge lies up to a
+step farther), and the mean over layouts.
 """
 
 import sys
