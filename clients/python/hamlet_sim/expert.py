@@ -124,6 +124,28 @@ class ScriptedExpert:
         _, pose, sxy, sz = self._ops[self._k]
         return pose.copy(), sxy, sz
 
+    def place_approach(self) -> np.ndarray | None:
+        """The place pose while the current operation is the move to the hover pose above a place
+        (followed by the descent and the open), else None. Call after the action of the step;
+        the recorder uses it to stage places that start their descent short (``--place-miss-rate``)."""
+        k = self._k
+        if self._episode != self.env.episode_id or k + 2 >= len(self._ops):
+            return None
+        if self._ops[k][0] == "move" and self._ops[k + 1][0] == "move" and self._ops[k + 2][0] == "open":
+            return self._ops[k + 1][1].copy()
+        return None
+
+    def move_speed(self) -> tuple[float, float]:
+        """The x/y and z speed fractions of the current move ((1, 1) when not moving)."""
+        op = self._ops[self._k] if self._episode == self.env.episode_id and self._k < len(self._ops) else None
+        return (op[2], op[3]) if op is not None and op[0] == "move" else (1.0, 1.0)
+
+    def skip_to_release(self) -> None:
+        """Go on after a place that something else finished (the recorder's place-miss recovery):
+        the next operation is the open that follows the descent."""
+        while self._k < len(self._ops) and self._ops[self._k][0] != "open":
+            self._k += 1
+
     # ---------------------------------------------------------------- primitives
     def _grasp_descent(self, k: int) -> bool:
         return k + 1 < len(self._ops) and self._ops[k][0] == "move" and self._ops[k + 1][0] == "close"

@@ -42,6 +42,7 @@ from tqdm import tqdm
 
 from . import ACTION_NAMES, FPS, INSTRUCTIONS, SCENE_NAMES, STATE_NAMES, TASKS, make, make_expert, task_name
 from .expert import MAX_PLACE_JITTER, move_action
+from .reactive import ReactiveExpert
 from .world import GRASP_TOL, IMAGE_SIZE, snap
 
 CAMERAS = ("table", "wrist")
@@ -53,6 +54,17 @@ NOISE_FRACTION = 0.5
 #: how far from the object ``--miss-rate`` closes the fingers (table units; a grasp needs
 #: < GRASP_TOL, and a policy's misses measured 0.03–0.06)
 MISS_RADIUS = (GRASP_TOL + 0.01, 0.065)
+#: ``--place-miss-rate``: the carried cup leaves its approach this far (x/y) from the place pose
+#: (a served policy started its descent a median 0.077 away, session 18's cover_place.py) …
+PLACE_MISS_TRIGGER = (0.05, 0.12)
+#: … for a point this much short of it along the approach (at most the trigger distance) …
+PLACE_MISS_SHORT = (0.02, 0.08)
+#: … this far to either side of the approach …
+PLACE_MISS_SIDE = 0.03
+#: … and at this gripper height (the policy let go at 0.08-0.11; the place pose is 0.06 or 0.10)
+PLACE_MISS_Z = (0.08, 0.2)
+#: the feedback expert's radius for the recovery, as the DAgger rounds label it
+PLACE_MISS_CORRECT_RADIUS = 0.12
 
 _IMAGE_FEATURE = {"dtype": "image", "shape": [IMAGE_SIZE, IMAGE_SIZE, 3], "names": ["height", "width", "channel"]}
 _SCALAR = {"shape": [1], "names": None}
@@ -151,7 +163,12 @@ def _merge_stats(parts: list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
 
 
 def rollout_expert(
-    env: Any, seed: int, action_noise: float = 0.0, miss_rate: float = 0.0, place_jitter: float = 0.0
+    env: Any,
+    seed: int,
+    action_noise: float = 0.0,
+    miss_rate: float = 0.0,
+    place_jitter: float = 0.0,
+    place_miss_rate: float = 0.0,
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -172,6 +189,17 @@ def rollout_expert(
 
     ``place_jitter`` > 0: the expert puts cubes down off the pads' centers (see
     :class:`hamlet_sim.expert.ScriptedExpert`), so later grasps are not at a pad's center.
+
+    ``place_miss_rate`` > 0: that share of the cup places (Cover-and-Stack's cover and stack)
+    starts its descent short, the way a served policy does (it lets the cup go about 5 cm short
+    along the carry). On the approach to the hover pose above the place, once the cup is
+    :data:`PLACE_MISS_TRIGGER` from it, the env executes a move down to a point short of it
+    (:data:`PLACE_MISS_SHORT` along the approach, :data:`PLACE_MISS_SIDE` across,
+    :data:`PLACE_MISS_Z` high) with the fingers closed; from there the feedback expert
+    (:class:`hamlet_sim.reactive.ReactiveExpert`, ``correct_radius`` 0.12 as in the DAgger
+    rounds) finishes the place, and the scripted expert goes on after the release. From the
+    start of the detour to the release the recorded actions are the feedback expert's: towards
+    the place pose with the cup held, never an open short of it.
     """
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed, place_jitter=place_jitter)
@@ -181,13 +209,39 @@ def rollout_expert(
     decided: set[int] = set()  # plan steps whose miss-or-not has been drawn
     miss_target: np.ndarray | None = None
     miss_speed = (1.0, 1.0)
+    place_rng = np.random.default_rng([int(seed), 0x91AC])
+    place_decided: set[int] = set()  # plan steps (place approaches) whose miss-or-not has been drawn
+    place_miss: dict[str, Any] | None = None  # the drawn place miss, until its detour starts
+    detour: np.ndarray | None = None  # the place miss's low point short of the place, while going there
+    feedback: ReactiveExpert | None = None  # labels (and then drives) from the detour to the release
     done = False
     while not done:
-        a = expert(obs)
+        w = env.unwrapped.world
+        if place_miss_rate > 0 and feedback is None:
+            place_miss = _draw_place_miss(expert, w, place_rng, place_miss_rate, place_decided, place_miss)
+            if place_miss is not None and math.hypot(*(w.grip[:2] - place_miss["pose"][:2])) <= place_miss["trigger"]:
+                detour = _place_detour(w.grip, place_miss)
+                feedback = ReactiveExpert(env, seed=seed, correct_radius=PLACE_MISS_CORRECT_RADIUS)
+                place_miss = None
+        held_before = w.held
+        a = expert(obs) if feedback is None else feedback(obs)
         observations.append(obs)
         scenes.append(env.unwrapped.scene_state())
         actions.append(a)
         executed = a
+        if detour is not None:
+            step = move_action(w.grip, detour, *expert.move_speed(), 1.0)  # the cup stays held
+            if step is not None:
+                executed = step
+            else:
+                detour = None  # there: the feedback expert drives from here
+        if feedback is not None:
+            obs, _, terminated, truncated, info = env.step(executed)
+            done = terminated or truncated
+            if held_before is not None and w.held is None:
+                feedback = None  # released: the scripted expert opens fully, waits and retreats
+                expert.skip_to_release()
+            continue
         descent = expert.grasp_descent() if miss_rate > 0 else None
         if descent is not None and expert.phase not in decided:
             decided.add(expert.phase)
@@ -219,6 +273,40 @@ def rollout_expert(
     return observations, actions, info, scenes
 
 
+def _draw_place_miss(
+    expert: Any, w: Any, rng: np.random.Generator, rate: float, decided: set[int], current: dict[str, Any] | None
+) -> dict[str, Any] | None:
+    """At the start of each approach to a cup's place, draw whether it misses, and how."""
+    if w.held is None or w.objects[w.held].kind != "cup":
+        return None
+    pose = expert.place_approach()
+    if pose is None:
+        return None
+    if expert.phase in decided:
+        return current
+    decided.add(expert.phase)
+    if rng.random() >= rate:
+        return None
+    trigger = float(rng.uniform(*PLACE_MISS_TRIGGER))
+    return {
+        "pose": pose,
+        "trigger": trigger,
+        "short": float(rng.uniform(PLACE_MISS_SHORT[0], min(PLACE_MISS_SHORT[1], trigger))),
+        "side": float(rng.uniform(-PLACE_MISS_SIDE, PLACE_MISS_SIDE)),
+        "z": float(rng.uniform(*PLACE_MISS_Z)),
+    }
+
+
+def _place_detour(grip: np.ndarray, miss: dict[str, Any]) -> np.ndarray:
+    """The low point short of the place pose, along the gripper's approach to it."""
+    pose = miss["pose"]
+    d = pose[:2] - grip[:2]
+    along = d / max(float(np.hypot(*d)), 1e-9)
+    across = np.array([-along[1], along[0]])
+    xy = np.clip(pose[:2] - miss["short"] * along + miss["side"] * across, 0.0, 1.0)
+    return snap([xy[0], xy[1], miss["z"]])
+
+
 def record(
     task: str,
     episodes: int,
@@ -231,6 +319,7 @@ def record(
     action_noise: float = 0.0,
     miss_rate: float = 0.0,
     place_jitter: float = 0.0,
+    place_miss_rate: float = 0.0,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -241,7 +330,8 @@ def record(
     pose to the first object, where the state is the same in every episode and only the images
     tell where to go); used to oversample that phase in training.
 
-    ``action_noise``, ``miss_rate`` and ``place_jitter``: see :func:`rollout_expert`.
+    ``action_noise``, ``miss_rate``, ``place_jitter`` and ``place_miss_rate``: see
+    :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
@@ -249,6 +339,8 @@ def record(
         raise ValueError(f"action_noise must be in [0, 1], got {action_noise}")
     if not 0.0 <= miss_rate <= 1.0:
         raise ValueError(f"miss_rate must be in [0, 1], got {miss_rate}")
+    if not 0.0 <= place_miss_rate <= 1.0:
+        raise ValueError(f"place_miss_rate must be in [0, 1], got {place_miss_rate}")
     if not 0.0 <= place_jitter <= MAX_PLACE_JITTER:
         raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on its pad), got {place_jitter}")
     writer = DatasetWriter(out, task, overwrite=overwrite)
@@ -263,7 +355,9 @@ def record(
                 f"the expert failed on {failed} of {attempt - seed} seeds from {seed}; giving up"
                 + (f" (is --action-noise {action_noise} too large?)" if action_noise > 0 else "")
             )
-        observations, actions, info, scenes = rollout_expert(env, attempt, action_noise, miss_rate, place_jitter)
+        observations, actions, info, scenes = rollout_expert(
+            env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate
+        )
         attempt += 1
         if not info["success"]:
             tqdm.write(f"warning: expert failed on seed {attempt - 1}; skipped")
@@ -409,6 +503,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "recorded actions are the recovery, never the miss; default 0: none)",
     )
     p.add_argument(
+        "--place-miss-rate",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="the share of cup places (Cover-and-Stack) that start their descent short of the "
+        "place and are then finished by the feedback expert (recorded: its corrections, never an "
+        "early release; default 0: none)",
+    )
+    p.add_argument(
         "--place-jitter",
         type=float,
         default=0.0,
@@ -425,6 +528,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--action-noise must be in [0, 1]")
     if not 0.0 <= args.miss_rate <= 1.0:
         p.error("--miss-rate must be in [0, 1]")
+    if not 0.0 <= args.place_miss_rate <= 1.0:
+        p.error("--place-miss-rate must be in [0, 1]")
     if not 0.0 <= args.place_jitter <= MAX_PLACE_JITTER:
         p.error(f"--place-jitter must be in [0, {MAX_PLACE_JITTER}]")
     try:
@@ -439,6 +544,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             action_noise=args.action_noise,
             miss_rate=args.miss_rate,
             place_jitter=args.place_jitter,
+            place_miss_rate=args.place_miss_rate,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

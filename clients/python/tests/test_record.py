@@ -213,6 +213,41 @@ def test_miss_rate_records_recoveries_from_missed_grasps(dataset: Path, tmp_path
             assert np.dot(action[i, :2], miss) > 0  # ... and heads for the object
 
 
+def _low_carries_beside_the_cube(t: dict) -> list[int]:
+    """Frames of a Cover-and-Stack episode where a carried cup is low (gripper below 0.2) and
+    more than 0.035 from the cube in x/y, i.e. short of both places (the stack goes on the cup
+    that covers the cube, within COVER_TOL of it)."""
+    state, scene = np.asarray(t["observation.state"]), np.asarray(t["observation.environment_state"])
+    frames = []
+    for i, (s, e) in enumerate(zip(state, scene)):
+        for c in (1, 2):  # the cups; object 0 is the cube
+            carried = e[3 * c + 2] > 0.005 and np.hypot(*(e[3 * c:3 * c + 2] - s[:2])) < 1e-3
+            if carried and s[2] < 0.2 and 0.035 < np.hypot(*(e[3 * c:3 * c + 2] - e[0:2])) < 0.12:
+                frames.append(i)
+    return frames
+
+
+def test_place_miss_rate_records_corrections_short_of_the_places(dataset: Path, tmp_path: Path) -> None:
+    """--place-miss-rate 1: every cup place first descends short of its place (where a served
+    policy lets go), the recorded actions there keep the cup and head for the place, and the
+    demonstrations still succeed. A nominal demonstration never carries a cup low beside it."""
+    out = tmp_path / "place-miss"
+    assert main(["--task", TASK, "--episodes", "2", "--seed", "7", "--out", str(out), "--quiet",
+                 "--place-miss-rate", "1"]) == 0
+    assert json.loads((out / "meta" / "info.json").read_text())["total_episodes"] == 2  # only successes are kept
+    for k in range(2):
+        name = f"data/chunk-000/episode_{k:06d}.parquet"
+        assert _low_carries_beside_the_cube(pq.read_table(dataset / name).to_pydict()) == []
+        t = pq.read_table(out / name).to_pydict()
+        low = _low_carries_beside_the_cube(t)
+        assert len(low) >= 2
+        state, scene, action = (np.asarray(t[c]) for c in ("observation.state", "observation.environment_state", "action"))
+        for i in low:
+            assert action[i, 3] > 0  # the label keeps the cup ...
+            to_cube = scene[i, 0:2] - state[i, :2]
+            assert np.dot(action[i, :2], to_cube) > 0.7 * np.hypot(*action[i, :2]) * np.hypot(*to_cube)  # ... and heads for the place
+
+
 def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--action-noise", "-0.1"])
@@ -223,6 +258,9 @@ def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureF
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--place-jitter", "0.2"])
     assert "--place-jitter must be in [0, 0.06]" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--place-miss-rate", "2"])
+    assert "--place-miss-rate must be in [0, 1]" in capsys.readouterr().err
 
 
 def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -232,7 +270,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 

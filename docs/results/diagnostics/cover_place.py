@@ -1,6 +1,6 @@
 """Cover-and-Stack, the first cover: which cup a served policy takes, and how far from the cube it lets go.
 
-Usage: python docs/results/diagnostics/cover_place.py HOST:PORT EPISODES [--seed 9000]
+Usage: python docs/results/diagnostics/cover_place.py HOST:PORT EPISODES [--seed 9000] [--hold-open R] [--shift-cube D] [--expert]
 
 Closed loop from seeds S..., executing what the server returns, up to the task's step limit.
 Per episode, the first grasp of a cup (the nearest one, which the task asks for, or the other)
@@ -12,12 +12,23 @@ and spread of the signed offset (a bias, or scatter), and the offset split along
 (from where the cup was grasped to the cube: negative means let go short) and across it, and
 how many steps before the release the carried cup had hidden the cube from both cameras, and
 how much of the cube the cameras show at the release and when the carry starts its descent,
-and how high the gripper is at the release.
+and how high the gripper is at the release, and the carry's timing: steps from the lift to the
+descent, and how far the cup moved in them against how far it had to go.
+
+``--hold-open R`` is an intervention: while a cup is carried farther than R from the cube, an
+"open" command of the policy is executed as "close", so the policy cannot let go early. If it
+then goes on to the cube, the early release is a grip decision; if it stays where it is, the
+policy believes it has arrived. ``--shift-cube D`` moves the cube by D along the carry (away
+from the grasp point; < 0 towards it) at the lift, so the release says whether the policy aims
+at the cube it sees during the carry (the offset along the carry unchanged) or at where it saw
+it before (the offset along the carry moves by −D). ``--expert`` rolls the scripted expert instead of the server
+(HOST:PORT is then ignored), for the same numbers from the demonstrator.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import uuid
 
 import gymnasium as gym
@@ -25,6 +36,7 @@ import numpy as np
 
 import hamlet_sim  # noqa: F401  (registers the envs)
 from hamlet_client import PolicyClient
+from hamlet_sim import make_expert
 from hamlet_sim.world import COVER_TOL
 
 
@@ -38,21 +50,45 @@ def blue_pixels(image: np.ndarray) -> int:
     return int(((img[..., 2] > img[..., 0] + 40) & (img[..., 2] > img[..., 1] + 20)).sum())
 
 
-def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
+class ExpertEpisode:
+    """The scripted expert behind the episode interface of PolicyClient: one action per call."""
+
+    def __init__(self, env: gym.Env, seed: int) -> None:
+        self.expert = make_expert(env, seed=seed)
+
+    def __enter__(self) -> "ExpertEpisode":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def act(self, images: dict, state: np.ndarray) -> list[np.ndarray]:
+        return [self.expert(None)]
+
+
+def episode(client: PolicyClient | None, env: gym.Env, seed: int, hold_open: float | None = None,
+            shift_cube: float = 0.0) -> dict:
     obs, _ = env.reset(seed=seed)
     u = env.unwrapped
     w = u.world
     nearest = u.progress["nearest"]
     out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None,
                  "along": None, "across": None, "covered": False, "steps_hidden": None,
-                 "cube_pixels": None, "release_z": None, "descent": None}
+                 "cube_pixels": None, "release_z": None, "descent": None, "held_open": 0}
     grasped_at, hidden_at, lifted = None, None, False
+    lift = None  # (step, cup xy) when the carried cup first rises above LIFT_Z
     t, done = 0, False
-    with client.start_episode(u.instruction, episode_id=f"cover-{seed}-{uuid.uuid4().hex[:6]}") as ep:
+    ctx = ExpertEpisode(env, seed) if client is None else client.start_episode(u.instruction, episode_id=f"cover-{seed}-{uuid.uuid4().hex[:6]}")
+    with ctx as ep:
         while not done and t < u.step_limit:
             for a in ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"]):
                 held_before = w.held
-                obs, _, terminated, truncated, info = env.step(np.clip(a, -1.0, 1.0).astype(np.float32))
+                a = np.clip(a, -1.0, 1.0).astype(np.float32)
+                if (hold_open is not None and w.held is not None and w.objects[w.held].kind == "cup" and a[3] < 0
+                        and np.hypot(*(w.objects[w.held].xy - w.objects[0].xy)) > hold_open):
+                    a[3] = 1.0  # the intervention: no early release
+                    out["held_open"] += 1
+                obs, _, terminated, truncated, info = env.step(a)
                 t += 1
                 done = terminated or truncated
                 if out["grasped"] is None and w.held is not None and w.objects[w.held].kind == "cup":
@@ -60,10 +96,18 @@ def episode(client: PolicyClient, env: gym.Env, seed: int) -> dict:
                     grasped_at = w.objects[w.held].xy.copy()
                 if grasped_at is not None and w.held is not None and out["descent"] is None:
                     # the carry's descent: the first step below DESCENT_Z after the lift above LIFT_Z
-                    lifted = lifted or w.grip[2] > LIFT_Z
+                    if not lifted and w.grip[2] > LIFT_Z:
+                        lifted, lift = True, (t, w.objects[w.held].xy.copy())
+                        if shift_cube:
+                            carry = w.objects[0].xy - grasped_at
+                            w.objects[0].xy = w.objects[0].xy + shift_cube * carry / max(float(np.hypot(*carry)), 1e-6)
                     if lifted and w.grip[2] < DESCENT_Z:
+                        cup_xy = w.objects[w.held].xy
                         out["descent"] = {
-                            "distance": float(np.hypot(*(w.objects[w.held].xy - w.objects[0].xy))),
+                            "distance": float(np.hypot(*(cup_xy - w.objects[0].xy))),
+                            "steps": t - lift[0],
+                            "moved": float(np.hypot(*(cup_xy - lift[1]))),
+                            "to_go": float(np.hypot(*(w.objects[0].xy - lift[1]))),
                             "cube_pixels": [blue_pixels(obs["table"]), blue_pixels(obs["wrist"])],
                         }
                 if grasped_at is not None and hidden_at is None and w.held is not None:
@@ -95,12 +139,17 @@ def main() -> None:
     p.add_argument("server")
     p.add_argument("episodes", type=int)
     p.add_argument("--seed", type=int, default=9000)
+    p.add_argument("--hold-open", type=float, default=None, metavar="R",
+                   help="execute the policy's 'open' as 'close' while the carried cup is farther than R from the cube")
+    p.add_argument("--shift-cube", type=float, default=0.0, metavar="D",
+                   help="move the cube by D along the carry when the carried cup is lifted")
+    p.add_argument("--expert", action="store_true", help="roll the scripted expert instead of the server")
     args = p.parse_args()
     env = gym.make("hamlet_sim/CoverAndStack-v0")
     rows = []
-    with PolicyClient(args.server) as client:
+    with contextlib.nullcontext(None) if args.expert else PolicyClient(args.server) as client:
         for s in range(args.episodes):
-            r = episode(client, env, args.seed + s)
+            r = episode(client, env, args.seed + s, args.hold_open, args.shift_cube)
             rows.append(r)
             d = "-" if r["release_distance"] is None else "{:.3f} (dx {:+.3f}, dy {:+.3f})".format(r["release_distance"], *r["release_offset"])
             print(f"seed {r['seed']}: grasped {r['grasped'] or 'no cup'}, released {d} from the cube, covered {r['covered']}")
@@ -135,9 +184,22 @@ def main() -> None:
             print(f"at the carry's descent (first step below z {DESCENT_Z} after the lift), in {len(desc)} of the releases: "
                   f"distance to the cube median {np.median(dd):.3f}; cube pixels table / wrist median "
                   f"{np.median(px[:, 0]):.0f} / {np.median(px[:, 1]):.0f}, none in either in {int((px.sum(1) == 0).sum())}")
+            steps = np.array([d["steps"] for d in desc])
+            moved = np.array([d["moved"] for d in desc])
+            to_go = np.array([d["to_go"] for d in desc])
+            print(f"the carry from the lift (above z {LIFT_Z}) to the descent: steps quartiles "
+                  f"{np.percentile(steps, 25):.0f} / {np.median(steps):.0f} / {np.percentile(steps, 75):.0f}; "
+                  f"the cup moved a median {np.median(moved):.3f} of {np.median(to_go):.3f} to go "
+                  f"(ratio median {np.median(moved / np.maximum(to_go, 1e-6)):.2f}); "
+                  f"speed median {np.median(moved / np.maximum(steps, 1)):.4f} per step; "
+                  f"correlation of steps with to-go {np.corrcoef(steps, to_go)[0, 1]:+.2f}, of moved with to-go "
+                  f"{np.corrcoef(moved, to_go)[0, 1]:+.2f}")
         z = np.array([r["release_z"] for r in rows if r["release_z"] is not None])
         print(f"gripper height at the release: quartiles {np.percentile(z, 25):.2f} / {np.median(z):.2f} / "
               f"{np.percentile(z, 75):.2f} (the expert descends to about 0.06 before letting go)")
+    if args.hold_open is not None:
+        print(f"--hold-open {args.hold_open}: 'open' executed as 'close' in {sum(r['held_open'] for r in rows)} steps, "
+              f"in {sum(r['held_open'] > 0 for r in rows)} episodes")
 
 
 if __name__ == "__main__":

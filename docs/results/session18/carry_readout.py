@@ -1,11 +1,11 @@
 """Cover-and-Stack: the cube's offset from a carried cup, read from the backbone, split by
 whether either camera still shows the cube.
 
-Usage: .venv/bin/python docs/results/session18/carry_readout.py CHECKPOINT_DIR [LAYOUTS]
+Usage: .venv/bin/python docs/results/session18/carry_readout.py CHECKPOINT_DIR [LAYOUTS] [BACK,…]
 
 scene_probe.py's near set with PROBE_NEAR_SLOT=0 PROBE_NEAR_GRIP=closed (one carrying frame
 per layout, seeds 60000...), ridge fits from the moment outputs alone and with the moments of
-the frames 16, 32 and 48 steps earlier, fitted on 80 %; the held-out mean absolute error is
+the frames BACK steps earlier (default 16,32,48: the built-in model's memory spacing), fitted on 80 %; the held-out mean absolute error is
 reported separately for the frames where the cube still has pixels in the table or wrist image
 and those where the carried cup hides it from both (cover_place.py's blue-pixel count).
 """
@@ -30,7 +30,8 @@ from cover_place import blue_pixels  # noqa: E402
 def main() -> None:
     ckpt = Path(sys.argv[1])
     probe.NEAR_LAYOUTS = int(sys.argv[2]) if len(sys.argv) > 2 else 3000
-    probe.NEAR_SLOT, probe.NEAR_GRIP, probe.NEAR_HISTORY = 0, "closed", [16, 32, 48]
+    probe.NEAR_SLOT, probe.NEAR_GRIP, probe.NEAR_HISTORY = 0, "closed", [
+        int(b) for b in (sys.argv[3] if len(sys.argv) > 3 else "16,32,48").split(",")]
     weights = {k: v.astype(np.float64) for k, v in probe.load_safetensors(ckpt / "model.safetensors").items()}
     cfg = json.loads((ckpt / "config.json").read_text())
     vocab = json.loads((ckpt / "tokenizer.json").read_text())["model"]["vocab"]
@@ -51,7 +52,8 @@ def main() -> None:
     now = moments(images)
     history = np.concatenate([now] + [moments(back) for back in past], axis=1)
     fit = int(0.8 * len(images))
-    for name, feats in (("moments now", now), ("moments now, -16, -32, -48", history)):
+    with_past = "moments now, " + ", ".join(f"-{b}" for b in probe.NEAR_HISTORY)
+    for name, feats in (("moments now", now), (with_past, history)):
         err, test = probe.ridge_errors(feats, offset, train=fit)
         for label, keep in (("cube in view", visible[test]), ("cube hidden", ~visible[test])):
             if not keep.any():
