@@ -218,7 +218,12 @@ def rollout_expert(
     while not done:
         w = env.unwrapped.world
         if place_miss_rate > 0 and feedback is None:
-            place_miss = _draw_place_miss(expert, w, place_rng, place_miss_rate, place_decided, place_miss)
+            pose = expert.place_approach() if w.held is not None and w.objects[w.held].kind == "cup" else None
+            if pose is None:
+                place_miss = None
+            elif expert.phase not in place_decided:
+                place_decided.add(expert.phase)
+                place_miss = _draw_place_miss(pose, place_rng) if place_rng.random() < place_miss_rate else None
             if place_miss is not None and math.hypot(*(w.grip[:2] - place_miss["pose"][:2])) <= place_miss["trigger"]:
                 detour = _place_detour(w.grip, place_miss)
                 feedback = ReactiveExpert(env, seed=seed, correct_radius=PLACE_MISS_CORRECT_RADIUS)
@@ -235,14 +240,7 @@ def rollout_expert(
                 executed = step
             else:
                 detour = None  # there: the feedback expert drives from here
-        if feedback is not None:
-            obs, _, terminated, truncated, info = env.step(executed)
-            done = terminated or truncated
-            if held_before is not None and w.held is None:
-                feedback = None  # released: the scripted expert opens fully, waits and retreats
-                expert.skip_to_release()
-            continue
-        descent = expert.grasp_descent() if miss_rate > 0 else None
+        descent = expert.grasp_descent() if miss_rate > 0 and feedback is None else None
         if descent is not None and expert.phase not in decided:
             decided.add(expert.phase)
             if miss_rng.random() < miss_rate:
@@ -265,28 +263,21 @@ def rollout_expert(
         # shaking the fingers while they close would make the expert miss), and only half of
         # them: a move ends when the gripper lands exactly on its target, which a perturbed step
         # never does. A detour is not perturbed.
-        if miss_target is None and action_noise > 0 and np.any(a[:3] != 0.0) and noise_rng.random() < NOISE_FRACTION:
+        # Nor is a place miss and its recovery.
+        if (feedback is None and miss_target is None and action_noise > 0 and np.any(a[:3] != 0.0)
+                and noise_rng.random() < NOISE_FRACTION):
             executed = a.copy()
             executed[:3] = np.clip(a[:3] + noise_rng.normal(0.0, action_noise, 3), -1.0, 1.0)
         obs, _, terminated, truncated, info = env.step(executed)
         done = terminated or truncated
+        if feedback is not None and held_before is not None and w.held is None:
+            feedback = None  # released: the scripted expert opens fully, waits and retreats
+            expert.skip_to_release()
     return observations, actions, info, scenes
 
 
-def _draw_place_miss(
-    expert: Any, w: Any, rng: np.random.Generator, rate: float, decided: set[int], current: dict[str, Any] | None
-) -> dict[str, Any] | None:
-    """At the start of each approach to a cup's place, draw whether it misses, and how."""
-    if w.held is None or w.objects[w.held].kind != "cup":
-        return None
-    pose = expert.place_approach()
-    if pose is None:
-        return None
-    if expert.phase in decided:
-        return current
-    decided.add(expert.phase)
-    if rng.random() >= rate:
-        return None
+def _draw_place_miss(pose: np.ndarray, rng: np.random.Generator) -> dict[str, Any]:
+    """Where and how a place miss towards ``pose`` leaves the approach."""
     trigger = float(rng.uniform(*PLACE_MISS_TRIGGER))
     return {
         "pose": pose,
