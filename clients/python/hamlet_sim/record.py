@@ -54,8 +54,9 @@ NOISE_FRACTION = 0.5
 #: how far from the object ``--miss-rate`` closes the fingers (table units; a grasp needs
 #: < GRASP_TOL, and a policy's misses measured 0.03–0.06)
 MISS_RADIUS = (GRASP_TOL + 0.01, 0.065)
-#: ``--place-miss-rate``: the carried cup leaves its approach this far (x/y) from the place pose
-#: (a served policy started its descent a median 0.077 away, session 18's cover_place.py) …
+#: ``--place-miss-rate``: the carried object leaves its approach this far (x/y) from the place
+#: pose (a served policy started its descent a median 0.077 away from the cube it covers, session
+#: 18's cover_place.py, and staged Swap Cubes' first cube a median 3.6 cm short, session 20) …
 PLACE_MISS_TRIGGER = (0.05, 0.12)
 #: … for a point this much short of it along the approach (at most the trigger distance) …
 PLACE_MISS_SHORT = (0.02, 0.08)
@@ -190,16 +191,17 @@ def rollout_expert(
     ``place_jitter`` > 0: the expert puts cubes down off the pads' centers (see
     :class:`hamlet_sim.expert.ScriptedExpert`), so later grasps are not at a pad's center.
 
-    ``place_miss_rate`` > 0: that share of the cup places (Cover-and-Stack's cover and stack)
-    starts its descent short, the way a served policy does (it lets the cup go about 5 cm short
-    along the carry). On the approach to the hover pose above the place, once the cup is
+    ``place_miss_rate`` > 0: that share of the places (a cube on a pad, a cup over the cube or
+    on the other cup) starts its descent short, the way a served policy does (it lets the cup
+    go about 5 cm short along the carry, and a cube 2-6 cm short). On the approach to the hover
+    pose above the place, once the carried object is
     :data:`PLACE_MISS_TRIGGER` from it, the env executes a move down to a point short of it
     (:data:`PLACE_MISS_SHORT` along the approach, :data:`PLACE_MISS_SIDE` across,
     :data:`PLACE_MISS_Z` high) with the fingers closed; from there the feedback expert
     (:class:`hamlet_sim.reactive.ReactiveExpert`, ``correct_radius`` 0.12 as in the DAgger
     rounds) finishes the place, and the scripted expert goes on after the release. From the
     start of the detour to the release the recorded actions are the feedback expert's: towards
-    the place pose with the cup held, never an open short of it.
+    the place pose with the object held, never an open short of it.
     """
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed, place_jitter=place_jitter)
@@ -218,7 +220,7 @@ def rollout_expert(
     while not done:
         w = env.unwrapped.world
         if place_miss_rate > 0 and feedback is None:
-            pose = expert.place_approach() if w.held is not None and w.objects[w.held].kind == "cup" else None
+            pose = expert.place_approach() if w.held is not None else None
             if pose is None:
                 place_miss = None
             elif expert.phase not in place_decided:
@@ -235,7 +237,7 @@ def rollout_expert(
         actions.append(a)
         executed = a
         if detour is not None:
-            step = move_action(w.grip, detour, *expert.move_speed(), 1.0)  # the cup stays held
+            step = move_action(w.grip, detour, *expert.move_speed(), 1.0)  # the object stays held
             if step is not None:
                 executed = step
             else:
@@ -498,7 +500,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=float,
         default=0.0,
         metavar="P",
-        help="the share of cup places (Cover-and-Stack) that start their descent short of the "
+        help="the share of places (cubes and cups) that start their descent short of the "
         "place and are then finished by the feedback expert (recorded: its corrections, never an "
         "early release; default 0: none)",
     )

@@ -248,6 +248,52 @@ def test_place_miss_rate_records_corrections_short_of_the_places(dataset: Path, 
             assert np.dot(action[i, :2], to_cube) > 0.7 * np.hypot(*action[i, :2]) * np.hypot(*to_cube)  # ... and heads for the place
 
 
+def _low_carries_short_of_their_release(t: dict) -> tuple[int, list[tuple[int, np.ndarray]]]:
+    """For any task: the number of places in an episode (a carried object let go), and the frames
+    where an object is carried low (gripper below 0.2) 0.015-0.12 in x/y from where it is let go
+    (the feedback expert lets go within 0.01 of the place, the scripted expert on it),
+    each with that release point."""
+    state, scene = np.asarray(t["observation.state"]), np.asarray(t["observation.environment_state"])
+    carried = np.full(len(state), -1)
+    for i, (s, e) in enumerate(zip(state, scene)):
+        for c in range(3):
+            o = e[3 * c:3 * c + 3]
+            if o[2] > 0.005 and np.hypot(*(o[:2] - s[:2])) < 1e-3:
+                carried[i] = c
+    releases = [i for i in range(1, len(state)) if carried[i - 1] >= 0 and carried[i] != carried[i - 1]]
+    frames = []
+    for i in range(len(state)):
+        if carried[i] < 0 or state[i, 2] >= 0.2:
+            continue
+        r = next(r for r in releases if r > i)
+        point = state[r - 1, :2]  # where the fingers opened
+        if 0.015 < np.hypot(*(point - state[i, :2])) < 0.12:
+            frames.append((i, point))
+    return len(releases), frames
+
+
+def test_place_miss_rate_stages_cube_places_short_too(tmp_path: Path) -> None:
+    """--place-miss-rate applies to every place, cubes as well as cups: each of Swap Cubes' three
+    cube places first comes down short of its place, and the labels there keep the cube and head
+    for the place; the nominal demonstration never carries a cube low beside its place."""
+    runs = {}
+    for rate in ("0", "1"):
+        out = tmp_path / f"swap-{rate}"
+        assert main(["--task", "SwapCubes", "--episodes", "1", "--seed", "7", "--out", str(out), "--quiet",
+                     "--place-miss-rate", rate]) == 0
+        runs[rate] = pq.read_table(out / "data/chunk-000/episode_000000.parquet").to_pydict()
+    places, frames = _low_carries_short_of_their_release(runs["0"])
+    assert places == 3 and frames == []
+    places, frames = _low_carries_short_of_their_release(runs["1"])
+    assert places == 3
+    state, action = np.asarray(runs["1"]["observation.state"]), np.asarray(runs["1"]["action"])
+    assert len({next(r for r in range(i, len(state)) if action[r, 3] < 0) for i, _ in frames}) == 3  # every place
+    for i, point in frames:
+        assert action[i, 3] > 0  # the label keeps the cube ...
+        to_place = point - state[i, :2]
+        assert np.dot(action[i, :2], to_place) > 0.7 * np.hypot(*action[i, :2]) * np.hypot(*to_place)  # ... and heads for the place
+
+
 def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--action-noise", "-0.1"])
