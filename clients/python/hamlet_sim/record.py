@@ -56,7 +56,8 @@ NOISE_FRACTION = 0.5
 MISS_RADIUS = (GRASP_TOL + 0.01, 0.065)
 #: ``--place-miss-rate``: the carried object leaves its approach this far (x/y) from the place
 #: pose (a served policy started its descent a median 0.077 away from the cube it covers, session
-#: 18's cover_place.py, and staged Swap Cubes' first cube a median 3.6 cm short, session 20) …
+#: 18's cover_place.py, and released Swap Cubes' first cube a median 2.2 cm short of the pad's
+#: centre along the carry, session 20's swap_staging.py) …
 PLACE_MISS_TRIGGER = (0.05, 0.12)
 #: … for a point this much short of it along the approach (at most the trigger distance) …
 PLACE_MISS_SHORT = (0.02, 0.08)
@@ -193,7 +194,7 @@ def rollout_expert(
 
     ``place_miss_rate`` > 0: that share of the places (a cube on a pad, a cup over the cube or
     on the other cup) starts its descent short, the way a served policy does (it lets the cup
-    go about 5 cm short along the carry, and a cube 2-6 cm short). On the approach to the hover
+    go about 5 cm short along the carry, and a cube about 2 cm short). On the approach to the hover
     pose above the place, once the carried object is
     :data:`PLACE_MISS_TRIGGER` from it, the env executes a move down to a point short of it
     (:data:`PLACE_MISS_SHORT` along the approach, :data:`PLACE_MISS_SIDE` across,

@@ -213,18 +213,26 @@ def test_miss_rate_records_recoveries_from_missed_grasps(dataset: Path, tmp_path
             assert np.dot(action[i, :2], miss) > 0  # ... and heads for the object
 
 
+def _carried(state: np.ndarray, scene: np.ndarray) -> np.ndarray:
+    """Per frame, the index of the object the gripper carries (off the table, at the fingers), or -1."""
+    carried = np.full(len(state), -1)
+    for i, (s, e) in enumerate(zip(state, scene)):
+        for c in range(3):
+            o = e[3 * c:3 * c + 3]
+            if o[2] > 0.005 and np.hypot(*(o[:2] - s[:2])) < 1e-3:
+                carried[i] = c
+    return carried
+
+
 def _low_carries_beside_the_cube(t: dict) -> list[int]:
     """Frames of a Cover-and-Stack episode where a carried cup is low (gripper below 0.2) and
     more than 0.035 from the cube in x/y, i.e. short of both places (the stack goes on the cup
     that covers the cube, within COVER_TOL of it)."""
     state, scene = np.asarray(t["observation.state"]), np.asarray(t["observation.environment_state"])
-    frames = []
-    for i, (s, e) in enumerate(zip(state, scene)):
-        for c in (1, 2):  # the cups; object 0 is the cube
-            carried = e[3 * c + 2] > 0.005 and np.hypot(*(e[3 * c:3 * c + 2] - s[:2])) < 1e-3
-            if carried and s[2] < 0.2 and 0.035 < np.hypot(*(e[3 * c:3 * c + 2] - e[0:2])) < 0.12:
-                frames.append(i)
-    return frames
+    carried = _carried(state, scene)
+    return [i for i, (s, e) in enumerate(zip(state, scene))
+            if carried[i] in (1, 2)  # the cups; object 0 is the cube
+            and s[2] < 0.2 and 0.035 < np.hypot(*(e[3 * carried[i]:3 * carried[i] + 2] - e[0:2])) < 0.12]
 
 
 def test_place_miss_rate_records_corrections_short_of_the_places(dataset: Path, tmp_path: Path) -> None:
@@ -254,18 +262,15 @@ def _low_carries_short_of_their_release(t: dict) -> tuple[int, list[tuple[int, n
     (the feedback expert lets go within 0.01 of the place, the scripted expert on it),
     each with that release point."""
     state, scene = np.asarray(t["observation.state"]), np.asarray(t["observation.environment_state"])
-    carried = np.full(len(state), -1)
-    for i, (s, e) in enumerate(zip(state, scene)):
-        for c in range(3):
-            o = e[3 * c:3 * c + 3]
-            if o[2] > 0.005 and np.hypot(*(o[:2] - s[:2])) < 1e-3:
-                carried[i] = c
+    carried = _carried(state, scene)
     releases = [i for i in range(1, len(state)) if carried[i - 1] >= 0 and carried[i] != carried[i - 1]]
     frames = []
     for i in range(len(state)):
         if carried[i] < 0 or state[i, 2] >= 0.2:
             continue
-        r = next(r for r in releases if r > i)
+        r = next((r for r in releases if r > i), None)
+        if r is None:
+            continue  # still carried when the episode ended
         point = state[r - 1, :2]  # where the fingers opened
         if 0.015 < np.hypot(*(point - state[i, :2])) < 0.12:
             frames.append((i, point))
