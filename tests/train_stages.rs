@@ -881,6 +881,69 @@ fn state_dropout_changes_what_the_model_sees_and_is_part_of_the_run() {
     );
 }
 
+/// `--lead-weight N:W` reweighs the flow-matching loss by chunk position: W = 1 is the plain run
+/// bit for bit, another W changes step 0's loss, the choice is stored in the run config and must
+/// match on resume, and a lead longer than the chunk or a stage without an action head is refused.
+#[test]
+fn lead_weight_reweighs_the_loss_and_is_part_of_the_run() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let horizon = Checkpoint::load(&init)
+        .expect("init")
+        .config
+        .action_head
+        .action_horizon;
+    let run = |name: &str, stage: Stage, lead: Option<&str>| -> Result<(f64, PathBuf), String> {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 2, 6, 1e-3);
+        a.init = Some(init.clone());
+        a.lead_weight = lead.map(|s| s.parse().expect("parse"));
+        a.checkpoint_every = 0;
+        train(stage, &a).map_err(|e| e.to_string())?;
+        let state = TrainerState::load(&out).expect("state");
+        Ok((state.log[0].loss, out))
+    };
+    let (plain, _) = run("plain", Stage::Base, None).expect("no weighting");
+    let (one, _) = run("one", Stage::Base, Some("1:1")).expect("weight 1");
+    let (lead, lead_dir) = run("lead", Stage::Base, Some("1:8")).expect("weight 8");
+    // W = 1 gives weights of exactly 1; only the product by them differs from the plain path.
+    assert!(
+        (one - plain).abs() <= 1e-6 * plain,
+        "W = 1 moved the loss: {one} against {plain}"
+    );
+    assert!(
+        (lead - plain).abs() > 1e-4 * plain,
+        "1:8 left the loss at {lead} (plain {plain})"
+    );
+    let saved = TrainerState::load(&lead_dir)
+        .expect("state")
+        .run
+        .lead_weight;
+    assert_eq!(saved.map(|lw| lw.to_string()).as_deref(), Some("1:8"));
+
+    let mut resume = args(&data, lead_dir, 2, 6, 1e-3);
+    resume.init = Some(init.clone());
+    resume.resume = true;
+    resume.lead_weight = Some("1:2".parse().expect("parse"));
+    let err = train(Stage::Base, &resume)
+        .expect_err("another lead weight on resume")
+        .to_string();
+    assert!(err.contains("--lead-weight 1:2"), "{err}");
+
+    let too_long = format!("{}:2", horizon + 1);
+    let err = run("long", Stage::Base, Some(&too_long)).expect_err("lead longer than the chunk");
+    assert!(
+        err.contains(&format!("action horizon ({horizon})")),
+        "{err}"
+    );
+    let err = run("tcl", Stage::Tcl, Some("1:2")).expect_err("tcl has no action head");
+    assert!(
+        err.contains("--lead-weight") && err.contains("tcl"),
+        "{err}"
+    );
+}
+
 /// `--cache-dtype f16|bf16` rounds the cached backbone outputs once and nothing else: the
 /// hamlet stage's step-0 loss moves by rounding error only (but does move, so the rounding
 /// happened), the choice is stored in the run config, and resuming with another one is refused.

@@ -620,6 +620,21 @@ impl ActionHead {
         noise: &Tensor,
         t: &Tensor,
     ) -> Result<Tensor> {
+        self.weighted_flow_matching_loss(vl, state, actions, noise, t, None)
+    }
+
+    /// [`Self::flow_matching_loss`] with the squared error of chunk position i scaled by
+    /// `position_weights[i]` ([k]; `None`: all 1). With weights of mean 1 the loss stays on the
+    /// plain loss's scale (`hamlet train --lead-weight`).
+    pub fn weighted_flow_matching_loss(
+        &self,
+        vl: &Tensor,
+        state: &Tensor,
+        actions: &Tensor,
+        noise: &Tensor,
+        t: &Tensor,
+        position_weights: Option<&Tensor>,
+    ) -> Result<Tensor> {
         if actions.dims() != noise.dims() {
             candle_core::bail!(
                 "noise: expected the shape of actions {:?}, found {:?}",
@@ -649,7 +664,21 @@ impl ActionHead {
         let pred = self
             .velocity_at(&vl, &state, &x_t, &buckets, 0)?
             .narrow(D::Minus1, 0, a)?;
-        (pred - target)?.sqr()?.mean_all()
+        let sq = (pred - target)?.sqr()?;
+        match position_weights {
+            None => sq.mean_all(),
+            Some(w) => {
+                let k = sq.dim(1)?;
+                if w.dims() != [k] {
+                    candle_core::bail!(
+                        "position weights: expected [{k}] (one per chunk position), found {:?}",
+                        w.dims()
+                    );
+                }
+                let w = w.to_dtype(sq.dtype())?.reshape((1, k, 1))?;
+                sq.broadcast_mul(&w)?.mean_all()
+            }
+        }
     }
 }
 
@@ -962,6 +991,50 @@ mod tests {
             vars.len(),
             "every parameter of the head gets a gradient"
         );
+        Ok(())
+    }
+
+    #[test]
+    fn position_weights_scale_each_chunk_position_s_error() -> Result<()> {
+        let cfg = small_cfg();
+        // Small weights keep the predicted velocities near the noise's scale.
+        let (h, _) = head_with_weight_scale(&cfg, 0.05)?;
+        let (vl, state, _) = inputs(2)?;
+        let dev = Device::Cpu;
+        // Chunk position 0 gets targets far larger than anything the head predicts, so its
+        // squared error dominates; the other four are ordinary.
+        let mut rows = vec![0.1f32; 2 * 5 * 4];
+        for b in 0..2 {
+            rows[b * 20..b * 20 + 4].iter_mut().for_each(|v| *v = 50.0);
+        }
+        let actions = Tensor::from_vec(rows, (2, 5, 4), &dev)?;
+        let noise = Tensor::randn(0f32, 1.0, (2, 5, 4), &dev)?;
+        let t = Tensor::new(&[0.3f32, 0.9], &dev)?;
+        let loss = |w: Option<Vec<f32>>| -> Result<f32> {
+            let w = w.map(|w| Tensor::new(w.as_slice(), &dev)).transpose()?;
+            h.weighted_flow_matching_loss(&vl, &state, &actions, &noise, &t, w.as_ref())?
+                .to_scalar::<f32>()
+        };
+        let plain = h
+            .flow_matching_loss(&vl, &state, &actions, &noise, &t)?
+            .to_scalar::<f32>()?;
+        assert_eq!(loss(None)?, plain);
+        assert!((loss(Some(vec![1.0; 5]))? - plain).abs() <= 1e-6 * plain);
+        // Mean-1 weights moved onto the large-error position raise the loss; moved off, lower it.
+        let lead = loss(Some(vec![3.0, 0.5, 0.5, 0.5, 0.5]))?;
+        let tail = loss(Some(vec![0.2, 1.2, 1.2, 1.2, 1.2]))?;
+        assert!(
+            lead > 1.5 * plain && tail < 0.5 * plain,
+            "{lead} {plain} {tail}"
+        );
+        // Linear in the weights: the lead-weighted and tail-weighted losses add up.
+        let sum = loss(Some(vec![3.2, 1.7, 1.7, 1.7, 1.7]))?;
+        assert!(
+            (sum - (lead + tail)).abs() <= 1e-4 * sum,
+            "{sum} against {lead} + {tail}"
+        );
+        let err = loss(Some(vec![1.0; 4])).unwrap_err().to_string();
+        assert!(err.contains("expected [5]"), "{err}");
         Ok(())
     }
 

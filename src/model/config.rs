@@ -188,7 +188,7 @@ pub fn check_actions_per_call(
             "actions per call must be between 1 and the chunk length {horizon}, got {k}"
         ));
     }
-    if history_length > 1 && horizon % k != 0 {
+    if history_length > 1 && !horizon.is_multiple_of(k) {
         return Err(format!(
             "actions per call must divide the chunk length {horizon} (the history is trained \
              {horizon} steps apart, so it reads every ({horizon} / actions per call)-th call), got {k}"

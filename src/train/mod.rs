@@ -7,6 +7,7 @@
 //! - [`params`]: a checkpoint's tensors split into variables (trained) and frozen tensors.
 //! - [`cache`]: per-frame outputs of the frozen backbone, computed once (stage 2's speed lever).
 //! - [`feature_store`]: those outputs kept on disk between runs (`--feature-cache DIR`).
+//! - [`lead_weight`]: `--lead-weight N:W`, the flow-matching loss weighted towards a chunk's head.
 //!
 //! The output directory `--out` is itself the checkpoint directory (`config.json`,
 //! `model.safetensors`, `tokenizer.json`, `stats.json`) plus `trainer_state.json` and
@@ -17,6 +18,7 @@
 
 pub mod cache;
 pub mod feature_store;
+pub mod lead_weight;
 pub mod optim;
 pub mod params;
 pub mod replay;
@@ -37,6 +39,7 @@ use crate::model::config::{MemoryMode, PolicyConfig};
 use crate::model::memory::MemoryModule;
 use crate::model::tokenizer::TokenizerError;
 
+use lead_weight::LeadWeight;
 use optim::{clip_scale, AdamW, AdamWConfig, LrSchedule, OptimError};
 use params::Params;
 use stages::{is_trainable, StageInputs, StageModel};
@@ -258,6 +261,11 @@ pub struct TrainArgs {
     /// the only source of where to go on those samples [default: 0].
     #[arg(long, env = "HAMLET_TRAIN_STATE_DROPOUT")]
     pub state_dropout: Option<f64>,
+    /// Flow-matching stages: the first N actions of every chunk weigh W times the others in the
+    /// loss (weights scaled to a mean of 1), e.g. 4:3 for a policy served
+    /// `--actions-per-call 4`, which executes only those [default: off, every action alike].
+    #[arg(long, env = "HAMLET_TRAIN_LEAD_WEIGHT", value_name = "N:W")]
+    pub lead_weight: Option<LeadWeight>,
     /// scene: also regress every object's and site's offset from the gripper (the scene
     /// vector's `P.x`, `P.y` minus the state's `x`, `y`), clipped to ±R table units: the near
     /// field the wrist camera shows, which a grasp needs to within 0.025 [default: 0, off].
@@ -307,6 +315,7 @@ impl TrainArgs {
             resume: false,
             freeze: Vec::new(),
             state_dropout: None,
+            lead_weight: None,
             gripper_offsets: None,
             cache_dtype: None,
             feature_cache: None,
@@ -340,6 +349,9 @@ pub struct RunConfig {
     /// `--state-dropout` (0 when absent: runs saved before it existed had none).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub state_dropout: f64,
+    /// `--lead-weight` (absent: off; runs saved before it existed had none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lead_weight: Option<LeadWeight>,
     /// `--gripper-offsets` (0 when absent: runs saved before it existed had none).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub gripper_offsets: f64,
@@ -553,6 +565,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         Feeding {
             seed: run.seed,
             state_dropout: run.state_dropout,
+            lead_weight: run.lead_weight,
             gripper_offsets: run.gripper_offsets,
             cache_dtype: run.cache_dtype,
         },
@@ -756,6 +769,7 @@ fn attach_feature_store(
 struct Feeding {
     seed: u64,
     state_dropout: f64,
+    lead_weight: Option<LeadWeight>,
     gripper_offsets: f64,
     cache_dtype: CacheDtype,
 }
@@ -772,6 +786,7 @@ fn prepare(
     let Feeding {
         seed,
         state_dropout,
+        lead_weight,
         gripper_offsets,
         cache_dtype,
     } = feeding;
@@ -780,6 +795,10 @@ fn prepare(
     cfg.memory_mode = stage.memory_mode();
     cfg.validate()
         .map_err(|m| TrainError::Invalid(format!("model config: {m}")))?;
+    let position_weights = lead_weight
+        .map(|lw| lw.position_weights(cfg.action_head.action_horizon))
+        .transpose()
+        .map_err(TrainError::Invalid)?;
     let mut sample_cfg = SampleConfig::from_policy(&cfg);
     if !stage.uses_history() {
         sample_cfg.history_length = 1;
@@ -814,6 +833,7 @@ fn prepare(
         stats: ckpt.stats.clone(),
         seed,
         state_dropout,
+        position_weights,
         cache_dtype: cache_dtype.dtype(),
         scene,
         feature_store: None,
@@ -859,6 +879,7 @@ pub fn evaluate(
         Feeding {
             seed,
             state_dropout: 0.0, // the loss as served: the state always given
+            lead_weight: None,  // and every action of the chunk alike
             gripper_offsets: trained_gripper_offsets(checkpoint),
             cache_dtype: CacheDtype::F32,
         },
@@ -973,9 +994,16 @@ fn fresh_run(
         init: args.init.clone(),
         freeze: args.freeze.clone(),
         state_dropout: args.state_dropout.unwrap_or(0.0),
+        lead_weight: args.lead_weight,
         gripper_offsets,
         cache_dtype: args.cache_dtype.unwrap_or_default(),
     };
+    if run.lead_weight.is_some() && matches!(stage, Stage::Scene | Stage::Tcl) {
+        return Err(TrainError::Invalid(format!(
+            "--lead-weight weighs the flow-matching loss; {stage} trains no action head (use it \
+             with base, hamlet or multiframe)"
+        )));
+    }
     if !(0.0..1.0).contains(&run.state_dropout) {
         return Err(TrainError::Invalid(format!(
             "--state-dropout {} is not a probability in [0, 1)",
@@ -1166,6 +1194,12 @@ fn check_resume(
         "state-dropout",
         args.state_dropout.map(|v| v.to_string()),
         run.state_dropout.to_string(),
+    );
+    let show_lead = |lw: Option<LeadWeight>| lw.map_or("off".to_string(), |lw| lw.to_string());
+    check(
+        "lead-weight",
+        args.lead_weight.map(|lw| show_lead(Some(lw))),
+        show_lead(run.lead_weight),
     );
     check(
         "gripper-offsets",

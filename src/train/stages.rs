@@ -76,6 +76,8 @@ pub struct StageInputs {
     pub seed: u64,
     /// Probability of replacing a sample's normalized state by zeros (`--state-dropout`).
     pub state_dropout: f64,
+    /// Per chunk position, the flow-matching loss's weight (`--lead-weight`; `None`: all 1).
+    pub position_weights: Option<Vec<f32>>,
     /// The dtype cached backbone outputs are kept in (`--cache-dtype`).
     pub cache_dtype: DType,
     /// The scene stage's regression targets (`None` for every other stage).
@@ -393,6 +395,8 @@ struct FlowTargets {
     t: Vec<f32>,
     horizon: usize,
     action_dim: usize,
+    /// `StageInputs::position_weights`.
+    position_weights: Option<Vec<f32>>,
 }
 
 impl FlowTargets {
@@ -408,6 +412,7 @@ impl FlowTargets {
             t: Vec::new(),
             horizon: k,
             action_dim: a,
+            position_weights: inputs.position_weights.clone(),
         };
         for s in samples {
             if s.actions.len() != k * a {
@@ -459,7 +464,19 @@ impl FlowTargets {
             g,
             &dev,
         )?;
-        Ok(head.flow_matching_loss(conditioning, &state, &actions, &noise, &t)?)
+        let weights = self
+            .position_weights
+            .as_ref()
+            .map(|w| Tensor::new(w.as_slice(), &dev))
+            .transpose()?;
+        Ok(head.weighted_flow_matching_loss(
+            conditioning,
+            &state,
+            &actions,
+            &noise,
+            &t,
+            weights.as_ref(),
+        )?)
     }
 }
 
