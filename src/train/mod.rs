@@ -795,10 +795,13 @@ fn prepare(
     cfg.memory_mode = stage.memory_mode();
     cfg.validate()
         .map_err(|m| TrainError::Invalid(format!("model config: {m}")))?;
+    // Built once per run: every step's loss reads the same [k] weights.
     let position_weights = lead_weight
         .map(|lw| lw.position_weights(cfg.action_head.action_horizon))
         .transpose()
-        .map_err(TrainError::Invalid)?;
+        .map_err(TrainError::Invalid)?
+        .map(|w| candle_core::Tensor::new(w.as_slice(), &candle_core::Device::Cpu))
+        .transpose()?;
     let mut sample_cfg = SampleConfig::from_policy(&cfg);
     if !stage.uses_history() {
         sample_cfg.history_length = 1;
@@ -1195,11 +1198,11 @@ fn check_resume(
         args.state_dropout.map(|v| v.to_string()),
         run.state_dropout.to_string(),
     );
-    let show_lead = |lw: Option<LeadWeight>| lw.map_or("off".to_string(), |lw| lw.to_string());
     check(
         "lead-weight",
-        args.lead_weight.map(|lw| show_lead(Some(lw))),
-        show_lead(run.lead_weight),
+        args.lead_weight.map(|lw| lw.to_string()),
+        run.lead_weight
+            .map_or("off".to_string(), |lw| lw.to_string()),
     );
     check(
         "gripper-offsets",

@@ -76,8 +76,8 @@ pub struct StageInputs {
     pub seed: u64,
     /// Probability of replacing a sample's normalized state by zeros (`--state-dropout`).
     pub state_dropout: f64,
-    /// Per chunk position, the flow-matching loss's weight (`--lead-weight`; `None`: all 1).
-    pub position_weights: Option<Vec<f32>>,
+    /// Per chunk position, the flow-matching loss's weight, [k] (`--lead-weight`; `None`: all 1).
+    pub position_weights: Option<Tensor>,
     /// The dtype cached backbone outputs are kept in (`--cache-dtype`).
     pub cache_dtype: DType,
     /// The scene stage's regression targets (`None` for every other stage).
@@ -395,8 +395,8 @@ struct FlowTargets {
     t: Vec<f32>,
     horizon: usize,
     action_dim: usize,
-    /// `StageInputs::position_weights`.
-    position_weights: Option<Vec<f32>>,
+    /// `StageInputs::position_weights` (a shared handle, not a copy).
+    position_weights: Option<Tensor>,
 }
 
 impl FlowTargets {
@@ -464,18 +464,13 @@ impl FlowTargets {
             g,
             &dev,
         )?;
-        let weights = self
-            .position_weights
-            .as_ref()
-            .map(|w| Tensor::new(w.as_slice(), &dev))
-            .transpose()?;
         Ok(head.weighted_flow_matching_loss(
             conditioning,
             &state,
             &actions,
             &noise,
             &t,
-            weights.as_ref(),
+            self.position_weights.as_ref(),
         )?)
     }
 }
