@@ -5,6 +5,7 @@
 # backbone., so the base stage reads the same cached per-frame features as Z), and the action
 # head conditioned on the current frame alone (memory_mode single_frame). The memory module is
 # not used, so the only difference from Z is the history.
+# Needs session23/demos.sh and dagger.sh first (the data, and runs/s19/model-4708c91 from git).
 # OUT=DIR writes the run elsewhere; extra arguments are passed on (e.g. --stop-at 8000, --resume).
 set -euo pipefail
 cd "$(dirname "$0")/../../.." && mkdir -p runs/s24
