@@ -1231,3 +1231,102 @@ fn scene_probes_are_saved_with_their_target_normalization_and_keep_it() {
     let carried = Checkpoint::load(&a.out).expect("load").stats.scene_target;
     assert_eq!(carried.as_ref(), Some(&on_pick));
 }
+
+/// `hamlet train hamlet --memory-probe W`: a linear read-out of the memory's current-step output
+/// learns the scene target beside the flow-matching loss, and adds to it only that: step 0's
+/// flow-matching part is the plain run's loss. The probe is saved (and serves as an ignored
+/// extra tensor), a hamlet run without the flag drops it, and the weight is part of the run.
+#[test]
+fn memory_probe_reads_the_scene_from_the_memory_and_only_adds_to_the_loss() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let hamlet_args = |name: &str, steps: u64, weight: Option<f64>| {
+        let mut a = args(&data, tmp.path().join(name), steps, 8, 3e-3);
+        a.init = Some(init.clone());
+        a.checkpoint_every = 0;
+        a.memory_probe = weight;
+        a
+    };
+    let plain = hamlet_args("plain", 1, None);
+    let (one, trained) = (
+        hamlet_args("probe-1", 1, Some(1.0)),
+        hamlet_args("probe-80", 80, Some(1.0)),
+    );
+    for a in [&plain, &one, &trained] {
+        train(Stage::Hamlet, a).expect("train hamlet");
+    }
+    let step0 = |dir: &Path| TrainerState::load(dir).expect("state").log[0].clone();
+    let (p0, q0) = (step0(&plain.out), step0(&one.out));
+    let flow = q0.metrics["flow_loss"];
+    assert!(
+        (flow - p0.loss).abs() <= 1e-6 * p0.loss,
+        "the probe moved the flow-matching loss: {flow} against {}",
+        p0.loss
+    );
+    // The probe's error is on top: W × its mean squared error (normalized units, so about 1
+    // before training).
+    let rmse = q0.metrics["memory_probe_rmse"];
+    assert!(
+        ((q0.loss - flow) - rmse * rmse).abs() <= 1e-4 * q0.loss,
+        "loss {} = flow {flow} + {rmse}²?",
+        q0.loss
+    );
+
+    // Made for [environment_state ‖ state] = 2 + 4 values from n_m moment rows of d = 64; the
+    // backbone stays frozen; the read-out's error on fixed batches falls.
+    let t = tensors(&trained.out);
+    let n_m = small_config().hamlet.moment_tokens;
+    assert_eq!(t["memory_probe.bias"].dims(), [6]);
+    assert_eq!(t["memory_probe.weight"].dims(), [6, n_m * 64]);
+    assert_frozen(Stage::Hamlet, &tensors(&init), &t);
+    assert_eq!(
+        TrainerState::load(&trained.out)
+            .expect("state")
+            .run
+            .memory_probe,
+        1.0
+    );
+    let before = evaluate(Stage::Hamlet, &one.out, &data, 4, 8, 99).expect("eval one step");
+    let after = evaluate(Stage::Hamlet, &trained.out, &data, 4, 8, 99).expect("eval trained");
+    eprintln!(
+        "memory probe: eval loss {:.4} → {:.4}, metrics {:?} → {:?}",
+        before.loss, after.loss, before.metrics, after.metrics
+    );
+    assert!(
+        after.metrics["memory_probe_rmse"] < 0.7 * before.metrics["memory_probe_rmse"],
+        "{:?} → {:?}",
+        before.metrics,
+        after.metrics
+    );
+    assert!(after.metrics["flow_loss"] < before.metrics["flow_loss"]);
+    serve_two_steps(&trained.out, MemoryMode::Hamlet);
+
+    // Fine-tuned without the flag, the probe is dropped rather than carried unread.
+    let mut again = args(&data, tmp.path().join("unprobed"), 1, 8, 1e-3);
+    again.init = Some(trained.out.clone());
+    again.checkpoint_every = 0;
+    train(Stage::Hamlet, &again).expect("train hamlet from a probed run");
+    assert!(!tensors(&again.out)
+        .keys()
+        .any(|k| k.starts_with("memory_probe.")));
+
+    // Another weight on resume, another stage, a negative weight: refused, by name.
+    let mut resumed = hamlet_args("probe-80", 80, Some(0.5));
+    resumed.resume = true;
+    let err = train(Stage::Hamlet, &resumed)
+        .expect_err("weight changed")
+        .to_string();
+    assert!(err.contains("--memory-probe 0.5"), "{err}");
+    let err = train(Stage::Base, &hamlet_args("probe-base", 1, Some(1.0)))
+        .expect_err("base has no memory")
+        .to_string();
+    assert!(
+        err.contains("--memory-probe") && err.contains("base"),
+        "{err}"
+    );
+    let err = train(Stage::Hamlet, &hamlet_args("probe-neg", 1, Some(-1.0)))
+        .expect_err("negative")
+        .to_string();
+    assert!(err.contains("--memory-probe -1"), "{err}");
+}

@@ -42,6 +42,7 @@ use crate::model::tokenizer::TokenizerError;
 use lead_weight::LeadWeight;
 use optim::{clip_scale, AdamW, AdamWConfig, LrSchedule, OptimError};
 use params::Params;
+use scene::{MemoryProbe, MEMORY_PROBE_PREFIX};
 use stages::{is_trainable, StageInputs, StageModel};
 
 /// `trainer_state.json` in the output directory.
@@ -266,11 +267,21 @@ pub struct TrainArgs {
     /// `--actions-per-call 4`, which executes only those [default: off, every action alike].
     #[arg(long, env = "HAMLET_TRAIN_LEAD_WEIGHT", value_name = "N:W")]
     pub lead_weight: Option<LeadWeight>,
-    /// scene: also regress every object's and site's offset from the gripper (the scene
-    /// vector's `P.x`, `P.y` minus the state's `x`, `y`), clipped to ±R table units: the near
-    /// field the wrist camera shows, which a grasp needs to within 0.025 [default: 0, off].
+    /// scene (and hamlet with --memory-probe): also regress every object's and site's offset
+    /// from the gripper (the scene vector's `P.x`, `P.y` minus the state's `x`, `y`), clipped to
+    /// ±R table units: the near field the wrist camera shows, which a grasp needs to within
+    /// 0.025 [default: 0, off].
     #[arg(long, env = "HAMLET_TRAIN_GRIPPER_OFFSETS", value_name = "R")]
     pub gripper_offsets: Option<f64>,
+    /// hamlet: also train a linear read-out of the memory's output for the current step
+    /// (`memory_probe.`) to the scene target of `hamlet train scene` (the scene vector, the
+    /// gripper state and, with --gripper-offsets, the offsets), its mean squared error in
+    /// normalized units weighing W beside the flow-matching loss. The memory then has to carry
+    /// where things are when the current frame hides them (a cube under the cup it is carried
+    /// over). Training only: the probe is saved with the checkpoint and never served
+    /// [default: 0, off].
+    #[arg(long, env = "HAMLET_TRAIN_MEMORY_PROBE", value_name = "W")]
+    pub memory_probe: Option<f64>,
     /// Dtype of the frozen backbone's per-frame outputs cached by the hamlet stage and by base
     /// with `--freeze backbone.`: f16 or bf16 halve the cache, the run's largest memory use
     /// (about 25 KB per frame in f32 for hamlet-tiny) [default: f32].
@@ -317,6 +328,7 @@ impl TrainArgs {
             state_dropout: None,
             lead_weight: None,
             gripper_offsets: None,
+            memory_probe: None,
             cache_dtype: None,
             feature_cache: None,
             threads: None,
@@ -355,6 +367,9 @@ pub struct RunConfig {
     /// `--gripper-offsets` (0 when absent: runs saved before it existed had none).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub gripper_offsets: f64,
+    /// `--memory-probe` (0 when absent: runs saved before it existed had none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub memory_probe: f64,
     /// `--cache-dtype` (f32 when absent: runs saved before it existed cached in f32).
     #[serde(default, skip_serializing_if = "CacheDtype::is_f32")]
     pub cache_dtype: CacheDtype,
@@ -567,6 +582,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
             state_dropout: run.state_dropout,
             lead_weight: run.lead_weight,
             gripper_offsets: run.gripper_offsets,
+            memory_probe: run.memory_probe,
             cache_dtype: run.cache_dtype,
         },
         &tokenizer_file,
@@ -771,6 +787,7 @@ struct Feeding {
     state_dropout: f64,
     lead_weight: Option<LeadWeight>,
     gripper_offsets: f64,
+    memory_probe: f64,
     cache_dtype: CacheDtype,
 }
 
@@ -788,6 +805,7 @@ fn prepare(
         state_dropout,
         lead_weight,
         gripper_offsets,
+        memory_probe,
         cache_dtype,
     } = feeding;
     let mut cfg = ckpt.config.clone();
@@ -815,6 +833,13 @@ fn prepare(
             _ => tracing::info!("scene targets: normalized by the statistics of --data"),
         }
         Some(targets)
+    } else if stage == Stage::Hamlet && memory_probe > 0.0 {
+        // The memory probe is trained with the run and read by nothing else: its target is
+        // normalized by the statistics of --data, recomputed alike on resume.
+        Some(scene::SceneTargets::from_datasets(
+            &datasets,
+            gripper_offsets as f32,
+        )?)
     } else {
         None
     };
@@ -839,15 +864,18 @@ fn prepare(
         position_weights,
         cache_dtype: cache_dtype.dtype(),
         scene,
+        memory_probe,
         feature_store: None,
     };
     Ok((cfg, data, inputs))
 }
 
-/// The `--gripper-offsets` radius a checkpoint directory was trained with: its run's
-/// `trainer_state.json`, when it has one (a run's output directory), else 0.
-fn trained_gripper_offsets(checkpoint: &Path) -> f64 {
-    TrainerState::load(checkpoint).map_or(0.0, |s| s.run.gripper_offsets)
+/// The `--gripper-offsets` radius and `--memory-probe` weight a checkpoint directory was
+/// trained with: its run's `trainer_state.json`, when it has one (a run's output directory),
+/// else 0 and 0.
+fn trained_scene_targets(checkpoint: &Path) -> (f64, f64) {
+    TrainerState::load(checkpoint)
+        .map_or((0.0, 0.0), |s| (s.run.gripper_offsets, s.run.memory_probe))
 }
 
 /// The stage's loss of a checkpoint on fixed batches, nothing trained: steps `0..batches` of a
@@ -874,6 +902,7 @@ pub fn evaluate(
         .map(LeRobotDataset::open)
         .collect::<Result<_, _>>()?;
     let history = ckpt.config.hamlet.history_length;
+    let (gripper_offsets, memory_probe) = trained_scene_targets(checkpoint);
     let (cfg, data, inputs) = prepare(
         stage,
         &ckpt,
@@ -883,7 +912,8 @@ pub fn evaluate(
             seed,
             state_dropout: 0.0, // the loss as served: the state always given
             lead_weight: None,  // and every action of the chunk alike
-            gripper_offsets: trained_gripper_offsets(checkpoint),
+            gripper_offsets,
+            memory_probe,
             cache_dtype: CacheDtype::F32,
         },
         &checkpoint.join("tokenizer.json"),
@@ -964,17 +994,30 @@ fn fresh_run(
             "--gripper-offsets {gripper_offsets} is not a radius ≥ 0 (table units)"
         )));
     }
-    if gripper_offsets > 0.0 && stage != Stage::Scene {
+    let memory_probe = args.memory_probe.unwrap_or(0.0);
+    if !(memory_probe.is_finite() && memory_probe >= 0.0) {
         return Err(TrainError::Invalid(format!(
-            "--gripper-offsets is a target of the scene stage; {stage} has no scene probe"
+            "--memory-probe {memory_probe} is not a loss weight ≥ 0"
         )));
     }
-    let scene_out = if stage == Stage::Scene {
+    if memory_probe > 0.0 && stage != Stage::Hamlet {
+        return Err(TrainError::Invalid(format!(
+            "--memory-probe reads the memory module's output; {stage} has none (use it with hamlet)"
+        )));
+    }
+    let probed = stage == Stage::Scene || memory_probe > 0.0;
+    if gripper_offsets > 0.0 && !probed {
+        return Err(TrainError::Invalid(format!(
+            "--gripper-offsets is a target of the scene stage or of hamlet's --memory-probe; \
+             {stage} without them has no scene probe"
+        )));
+    }
+    let scene_out = if probed {
         scene::target_width(datasets, gripper_offsets as f32)?
     } else {
         0
     };
-    fill_missing_tensors(&mut ckpt, stage, seed, scene_out)?;
+    fill_missing_tensors(&mut ckpt, stage, seed, scene_out, memory_probe > 0.0)?;
     let history_length = match (stage.uses_history(), args.history) {
         (true, Some(t)) => t,
         _ => ckpt.config.hamlet.history_length,
@@ -999,6 +1042,7 @@ fn fresh_run(
         state_dropout: args.state_dropout.unwrap_or(0.0),
         lead_weight: args.lead_weight,
         gripper_offsets,
+        memory_probe,
         cache_dtype: args.cache_dtype.unwrap_or_default(),
     };
     if run.lead_weight.is_some() && matches!(stage, Stage::Scene | Stage::Tcl) {
@@ -1084,15 +1128,30 @@ fn load_config(spec: &str) -> Result<PolicyConfig, TrainError> {
 
 /// A stage may need tensors its init checkpoint lacks (a trimmed single-frame checkpoint without
 /// the memory module, or without the TCL projector): they start from the model's own init.
-/// `scene_out`: the scene stage's target width (its probes are made for it).
+/// `scene_out`: the scene target's width (the scene stage's probes, and with `memory_probe` the
+/// hamlet stage's `memory_probe.`, are made for it).
 fn fill_missing_tensors(
     ckpt: &mut Checkpoint,
     stage: Stage,
     seed: u64,
     scene_out: usize,
+    memory_probe: bool,
 ) -> Result<(), TrainError> {
     let cfg = ckpt.config.clone();
     let d = cfg.feature_dim();
+    if stage == Stage::Hamlet {
+        // The memory probe is a training aid of one run: kept only where this run trains it
+        // (a hamlet run without --memory-probe would hold it frozen and unread), and made
+        // afresh where its width is not this run's target's.
+        let fits = ckpt
+            .tensors
+            .get(&format!("{MEMORY_PROBE_PREFIX}bias"))
+            .is_some_and(|t| t.dims() == [scene_out]);
+        if !(memory_probe && fits) {
+            ckpt.tensors
+                .retain(|k, _| !k.starts_with(MEMORY_PROBE_PREFIX));
+        }
+    }
     if stage == Stage::Scene {
         // A probe of another width (data with another scene vector) starts afresh.
         let fits = ckpt
@@ -1111,7 +1170,8 @@ fn fill_missing_tensors(
         stage == Stage::Tcl && needs("action_head.moment_to_repr."),
         stage == Stage::Scene && needs(scene::PROBE_PREFIX),
     );
-    if !memory && !projector && !probe {
+    let memory_probe = stage == Stage::Hamlet && memory_probe && needs(MEMORY_PROBE_PREFIX);
+    if !memory && !projector && !probe && !memory_probe {
         return Ok(());
     }
     let made = init_tensors(seed, |vb| {
@@ -1128,6 +1188,14 @@ fn fill_missing_tensors(
         }
         if projector {
             MomentProjector::new(d, vb.pp("action_head").pp("moment_to_repr"))?;
+        }
+        if memory_probe {
+            MemoryProbe::new(
+                cfg.hamlet.moment_tokens,
+                d,
+                scene_out,
+                vb.pp(MEMORY_PROBE_PREFIX.trim_end_matches('.')),
+            )?;
         }
         Ok(())
     })?;
@@ -1208,6 +1276,11 @@ fn check_resume(
         "gripper-offsets",
         args.gripper_offsets.map(|v| v.to_string()),
         run.gripper_offsets.to_string(),
+    );
+    check(
+        "memory-probe",
+        args.memory_probe.map(|v| v.to_string()),
+        run.memory_probe.to_string(),
     );
     check(
         "cache-dtype",

@@ -250,6 +250,21 @@ impl SceneTargets {
     }
 }
 
+impl SceneTargets {
+    /// The normalized targets of `frames`, [frames, dim].
+    fn batch(&self, data: &MultiDataset, frames: &[FrameRef]) -> Result<Tensor, TrainError> {
+        let rows = frames
+            .iter()
+            .map(|&f| self.target(data, f))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Tensor::from_vec(
+            rows.concat(),
+            (frames.len(), self.dim()),
+            &Device::Cpu,
+        )?)
+    }
+}
+
 fn no_scene(d: &LeRobotDataset) -> TrainError {
     TrainError::Invalid(format!(
         "{}: no `observation.environment_state` feature; scene pretraining needs the simulator's \
@@ -322,6 +337,42 @@ impl SceneProbe {
     }
 }
 
+/// Tensor-name prefix of the hamlet stage's read-out of the memory (`--memory-probe`).
+pub const MEMORY_PROBE_PREFIX: &str = "memory_probe.";
+
+/// The linear read-out of the memory module's current-step output (its n_m rows, concatenated)
+/// to the scene target: trained beside the flow-matching loss, so that what the memory passes
+/// to the action head holds the scene, including what the current frame no longer shows.
+pub struct MemoryProbe {
+    from_memory: Linear,
+}
+
+impl MemoryProbe {
+    pub fn new(n_m: usize, d: usize, out: usize, vb: VarBuilder) -> candle_core::Result<Self> {
+        Ok(MemoryProbe {
+            from_memory: Linear::new(n_m * d, out, true, vb)?,
+        })
+    }
+
+    /// Per-sample mean squared error [B] of the read-out of `current` ([B, n_m, d]) against
+    /// the normalized targets of `frames`, and its sum of squared errors for the metrics.
+    pub fn errors(
+        &self,
+        current: &Tensor,
+        targets: &SceneTargets,
+        data: &MultiDataset,
+        frames: &[FrameRef],
+    ) -> Result<(Tensor, f64), TrainError> {
+        let target = targets.batch(data, frames)?.to_dtype(current.dtype())?;
+        let err = (self.from_memory.forward(&current.flatten_from(1)?)? - target)?.sqr()?;
+        let sse = err
+            .sum_all()?
+            .to_dtype(candle_core::DType::F64)?
+            .to_scalar::<f64>()?;
+        Ok((err.mean(D::Minus1)?, sse))
+    }
+}
+
 /// Mean squared error of one group of frames (equal instruction length), both probes summed,
 /// with the per-probe sums of squared errors for the metrics.
 pub struct GroupLoss {
@@ -339,12 +390,7 @@ pub fn group_loss(
     data: &MultiDataset,
     frames: &[FrameRef],
 ) -> Result<GroupLoss, TrainError> {
-    let rows = frames
-        .iter()
-        .map(|&f| targets.target(data, f))
-        .collect::<Result<Vec<_>, _>>()?;
-    let flat: Vec<f32> = rows.concat();
-    let target = Tensor::from_vec(flat, (frames.len(), targets.dim()), &Device::Cpu)?;
+    let target = targets.batch(data, frames)?;
     let (em, ei) = probe.errors(
         backbone,
         features,

@@ -34,7 +34,9 @@ use crate::model::preprocess::{rgb8_to_input, Stats};
 use super::cache::FrameCache;
 use super::feature_store::FeatureStore;
 use super::params::Params;
-use super::scene::{self, SceneProbe, SceneTargets, PROBE_PREFIX};
+use super::scene::{
+    self, MemoryProbe, SceneProbe, SceneTargets, MEMORY_PROBE_PREFIX, PROBE_PREFIX,
+};
 use super::{Stage, TrainError};
 
 /// TCL temperature τ.
@@ -56,11 +58,12 @@ pub fn is_trainable(stage: Stage, name: &str) -> bool {
     let backbone = name.starts_with("backbone.");
     let memory = name.starts_with("memory_transformer.");
     let scene_probe = name.starts_with(PROBE_PREFIX);
+    let memory_probe = name.starts_with(MEMORY_PROBE_PREFIX);
     match stage {
         Stage::Scene => backbone || scene_probe,
         Stage::Base => backbone || head,
         Stage::Tcl => moments || projector,
-        Stage::Hamlet => memory || head,
+        Stage::Hamlet => memory || head || memory_probe,
         // No moment tokens in the multi-frame baseline's sequence: they would get no gradient.
         Stage::Multiframe => (backbone && !moments) || head,
     }
@@ -80,8 +83,11 @@ pub struct StageInputs {
     pub position_weights: Option<Tensor>,
     /// The dtype cached backbone outputs are kept in (`--cache-dtype`).
     pub cache_dtype: DType,
-    /// The scene stage's regression targets (`None` for every other stage).
+    /// The regression targets of the scene stage's probes, or of the hamlet stage's memory
+    /// probe (`None` for every other stage and for hamlet without `--memory-probe`).
     pub scene: Option<SceneTargets>,
+    /// `--memory-probe`: the memory probe's loss weight (0: off).
+    pub memory_probe: f64,
     /// Where cached backbone outputs persist between runs (`--feature-cache`), if anywhere.
     pub feature_store: Option<FeatureStore>,
 }
@@ -132,6 +138,8 @@ pub enum StageModel {
         memory: MemoryModule,
         head: ActionHead,
         features: FrameCache<FrameFeatures>,
+        /// `--memory-probe`'s read-out, where the run trains one.
+        probe: Option<MemoryProbe>,
     },
 }
 
@@ -179,6 +187,18 @@ impl StageModel {
                 augment: AugmentConfig::default(),
             },
             Stage::Hamlet => StageModel::Hamlet {
+                probe: params
+                    .tensor_shape(&format!("{MEMORY_PROBE_PREFIX}bias"))
+                    .and_then(|s| s.first().copied())
+                    .map(|out| {
+                        MemoryProbe::new(
+                            backbone.num_moment_tokens(),
+                            d,
+                            out,
+                            vb.pp(MEMORY_PROBE_PREFIX.trim_end_matches('.')),
+                        )
+                    })
+                    .transpose()?,
                 backbone,
                 memory: MemoryModule::new(&cfg.hamlet.memory, d, vb.pp("memory_transformer"))?,
                 head: ActionHead::new(&cfg.action_head, d, vb.pp("action_head"))?,
@@ -291,7 +311,22 @@ impl StageModel {
                 memory,
                 head,
                 features,
+                probe,
             } => {
+                // The probe and its targets come together (fill_missing_tensors makes the one
+                // where prepare makes the other); a probe without targets is a caller's bug.
+                let probed = match (probe.as_ref(), inputs.scene.as_ref()) {
+                    (Some(p), Some(t)) if inputs.memory_probe > 0.0 => Some((p, t)),
+                    (None, _) if inputs.memory_probe == 0.0 => None,
+                    _ => {
+                        return Err(TrainError::Invalid(
+                            "--memory-probe needs both the memory_probe tensors and the scene \
+                             targets"
+                                .into(),
+                        ))
+                    }
+                };
+                let (mut probe_sse, mut flow_sum) = (0.0, 0.0);
                 let batch = data.batch_without_images(frames)?;
                 let flow = FlowTargets::new(inputs, &batch.samples, step)?;
                 let needed: Vec<FrameRef> = batch
@@ -326,12 +361,28 @@ impl StageModel {
                     let current = MemoryModule::current_step(&mixed, n_m)?;
                     let prefixes = Tensor::stack(&prefixes, 0)?.to_dtype(compute)?;
                     let conditioning = Tensor::cat(&[&prefixes, &current], 1)?;
-                    flow.loss(head, &conditioning, idx)
+                    let flow_loss = flow.loss(head, &conditioning, idx)?;
+                    let Some((probe, targets)) = probed else {
+                        return Ok(flow_loss);
+                    };
+                    let at: Vec<FrameRef> = idx.iter().map(|&i| batch.samples[i].at).collect();
+                    let (err, sse) = probe.errors(&current, targets, data, &at)?;
+                    probe_sse += sse;
+                    flow_sum += flow_loss.to_scalar::<f32>()? as f64 * idx.len() as f64;
+                    Ok((flow_loss + (err.mean_all()? * inputs.memory_probe)?)?)
                 })?;
-                Ok(StepLoss {
-                    loss,
-                    metrics: Vec::new(),
-                })
+                let metrics = match probed {
+                    Some((_, targets)) => {
+                        let values = (batch.samples.len() * targets.dim()) as f64;
+                        vec![
+                            // The flow-matching part alone, comparable with unprobed runs' loss.
+                            ("flow_loss", flow_sum / batch.samples.len() as f64),
+                            ("memory_probe_rmse", (probe_sse / values).sqrt()),
+                        ]
+                    }
+                    None => Vec::new(),
+                };
+                Ok(StepLoss { loss, metrics })
             }
             StageModel::Scene { backbone, probe } => {
                 let targets = inputs.scene.as_ref().ok_or_else(|| {
@@ -797,6 +848,7 @@ mod tests {
             "action_head.vlln.weight",
             "action_head.moment_to_repr.0.weight",
             "scene_probe.moments.weight",
+            "memory_probe.weight",
         ];
         let set = |stage| {
             names
@@ -806,23 +858,23 @@ mod tests {
         };
         assert_eq!(
             set(Stage::Scene),
-            [true, true, true, false, false, false, true]
+            [true, true, true, false, false, false, true, false]
         );
         assert_eq!(
             set(Stage::Base),
-            [true, true, true, false, true, false, false]
+            [true, true, true, false, true, false, false, false]
         );
         assert_eq!(
             set(Stage::Tcl),
-            [true, false, false, false, false, true, false]
+            [true, false, false, false, false, true, false, false]
         );
         assert_eq!(
             set(Stage::Hamlet),
-            [false, false, false, true, true, false, false]
+            [false, false, false, true, true, false, false, true]
         );
         assert_eq!(
             set(Stage::Multiframe),
-            [false, true, true, false, true, false, false]
+            [false, true, true, false, true, false, false, false]
         );
     }
 }
