@@ -2,6 +2,7 @@
 
 Usage (repository root, the project's venv):
     python docs/results/average_checkpoints.py A B [C ...] OUT [--weights 0.5,0.25,0.25]
+        [--drop memory_probe.]
 
 A, B, ... are checkpoint directories of the same architecture (the same tensor names and
 shapes), ideally fine-tuning runs from one init, the case in which averaging works ("model
@@ -10,7 +11,10 @@ stored in f16, like `hamlet model convert --dtype f16`; OUT gets A's `config.jso
 `stats.json` and `tokenizer.json`, so A decides how the result is served (its
 `actions_per_call`, its noise scale) and normalized. All runs must share A's normalization:
 every stage after the base keeps its init's `stats.json`, so runs from one init do; the script
-refuses ones that differ.
+refuses ones that differ. `--drop PREFIX` (repeatable) leaves out every tensor whose name starts
+with PREFIX, in any checkpoint, before they are compared: training-only read-outs that one run
+has and another lacks, e.g. `memory_probe.` of `hamlet train hamlet --memory-probe` (never
+served).
 
 The sum is taken in argument order, each weight applied before adding, so a given command
 always writes the same bytes (session 16's two-way mean, `A B OUT`, is reproduced bit for bit).
@@ -49,7 +53,7 @@ def parse_weights(text: str | None, count: int) -> list[float]:
     return weights
 
 
-def average(checkpoints: list[Path], out: Path, weights: list[float]) -> str:
+def average(checkpoints: list[Path], out: Path, weights: list[float], drop: tuple[str, ...] = ()) -> str:
     if len(checkpoints) < 2:
         raise AveragingError(f"averaging needs at least two checkpoints, got {len(checkpoints)}")
     for d in checkpoints:
@@ -65,6 +69,11 @@ def average(checkpoints: list[Path], out: Path, weights: list[float]) -> str:
                 f"{first}/stats.json and {d}/stats.json differ: the runs were normalized differently"
             )
     tensors = [load_file(d / "model.safetensors") for d in checkpoints]
+    dropped = 0
+    if drop:
+        kept = [{k: v for k, v in t.items() if not k.startswith(drop)} for t in tensors]
+        dropped = sum(len(t) - len(k) for t, k in zip(tensors, kept))
+        tensors = kept
     for d, t in zip(checkpoints[1:], tensors[1:]):
         if t.keys() != tensors[0].keys():
             odd = sorted(t.keys() ^ tensors[0].keys())[:5]
@@ -85,18 +94,22 @@ def average(checkpoints: list[Path], out: Path, weights: list[float]) -> str:
     for f in CHECKPOINT_FILES[1:]:
         shutil.copy(first / f, out / f)
     shown = ", ".join(f"{w:g}" for w in weights)
-    return f"{len(mean)} tensors, {differ} differ; weights {shown}; wrote {out}"
+    left_out = f" ({dropped} left out by --drop)" if drop else ""
+    return f"{len(mean)} tensors, {differ} differ{left_out}; weights {shown}; wrote {out}"
 
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("checkpoints", nargs="+", type=Path, help="checkpoint directories, then OUT")
     parser.add_argument("--weights", help="comma-separated, one per checkpoint, summing to 1")
+    parser.add_argument(
+        "--drop", action="append", default=[], metavar="PREFIX", help="leave out tensors whose name starts with PREFIX"
+    )
     args = parser.parse_args(argv)
     *checkpoints, out = args.checkpoints
     try:
         weights = parse_weights(args.weights, len(checkpoints))
-        print(average(checkpoints, out, weights))
+        print(average(checkpoints, out, weights, tuple(args.drop)))
     except AveragingError as err:
         print(f"average_checkpoints: {err}", file=sys.stderr)
         return 2

@@ -110,3 +110,20 @@ def test_out_may_not_be_an_input(tmp_path, three, capsys):
     assert avg.main([str(dirs[0]), str(dirs[1]), str(dirs[1])]) == 2
     assert "is one of the checkpoints being averaged" in capsys.readouterr().err
     assert (dirs[1] / "model.safetensors").read_bytes() == before
+
+
+def test_drop_leaves_out_a_training_only_readout(tmp_path, three, capsys):
+    dirs, exact = three
+    # A run trained with --memory-probe holds a read-out the other run lacks.
+    probed = make_checkpoint(
+        tmp_path, "probed", {"w": exact[1]["w"], "b": exact[1]["b"], "memory_probe.weight": np.ones((2, 2))}
+    )
+    out = tmp_path / "out"
+    assert avg.main([str(dirs[0]), str(probed), str(out)]) == 2
+    assert "memory_probe.weight" in capsys.readouterr().err
+    assert avg.main([str(dirs[0]), str(probed), str(out), "--drop", "memory_probe."]) == 0
+    assert "1 left out by --drop" in capsys.readouterr().out
+    got = load_file(out / "model.safetensors")
+    assert sorted(got) == ["b", "w"]
+    want = (exact[0]["w"] + exact[1]["w"]) / 2
+    np.testing.assert_allclose(got["w"].astype(np.float64), want, rtol=1e-3, atol=1e-3)
