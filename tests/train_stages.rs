@@ -1280,6 +1280,10 @@ fn memory_probe_reads_the_scene_from_the_memory_and_only_adds_to_the_loss() {
     assert_eq!(t["memory_probe.bias"].dims(), [6]);
     assert_eq!(t["memory_probe.weight"].dims(), [6, n_m * 64]);
     assert_frozen(Stage::Hamlet, &tensors(&init), &t);
+    // Its target's normalization is not stored as the scene probes' (`scene_probe.target`):
+    // the normalization is the init's, unchanged.
+    let stats = |dir: &Path| std::fs::read_to_string(dir.join("stats.json")).expect("stats.json");
+    assert_eq!(stats(&trained.out), stats(&init));
     assert_eq!(
         TrainerState::load(&trained.out)
             .expect("state")

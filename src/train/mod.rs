@@ -657,9 +657,10 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         end,
         run.total_steps
     );
-    if let Some(targets) = &inputs.scene {
+    if let (Stage::Scene, Some(targets)) = (stage, &inputs.scene) {
         // Saved with every checkpoint of the run, so its probes can be read (and continued) in
-        // the units they were trained in.
+        // the units they were trained in. (The memory probe's target is not the scene probes':
+        // the normalization stored for those stays as the init left it.)
         ckpt.stats.scene_target = Some(targets.normalization());
     }
     let mut trainer = Trainer {
