@@ -1305,6 +1305,16 @@ fn memory_probe_reads_the_scene_from_the_memory_and_only_adds_to_the_loss() {
     );
     assert!(after.metrics["flow_loss"] < before.metrics["flow_loss"]);
     serve_two_steps(&trained.out, MemoryMode::Hamlet);
+    // A copy without the run's trainer_state.json (as `--keep-checkpoints` writes them) has no
+    // weight: it evaluates as a plain hamlet checkpoint, the probe carried but not read.
+    let copy = tmp.path().join("probe-80-copy");
+    Checkpoint::load(&trained.out)
+        .expect("load")
+        .save(&copy)
+        .expect("copy");
+    let plain_eval = evaluate(Stage::Hamlet, &copy, &data, 4, 8, 99).expect("eval copy");
+    assert!(plain_eval.metrics.is_empty(), "{:?}", plain_eval.metrics);
+    assert!((plain_eval.loss - after.metrics["flow_loss"]).abs() <= 1e-5 * plain_eval.loss);
 
     // Fine-tuned without the flag, the probe is dropped rather than carried unread.
     let mut again = args(&data, tmp.path().join("unprobed"), 1, 8, 1e-3);

@@ -221,6 +221,19 @@ impl SceneTargets {
         }
     }
 
+    /// The normalized targets of `frames`, [frames, dim].
+    fn batch(&self, data: &MultiDataset, frames: &[FrameRef]) -> Result<Tensor, TrainError> {
+        let rows = frames
+            .iter()
+            .map(|&f| self.target(data, f))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Tensor::from_vec(
+            rows.concat(),
+            (frames.len(), self.dim()),
+            &Device::Cpu,
+        )?)
+    }
+
     /// The normalized target of one frame.
     fn target(&self, data: &MultiDataset, f: FrameRef) -> Result<Vec<f32>, TrainError> {
         let d = data
@@ -247,21 +260,6 @@ impl SceneTargets {
             .zip(self.mean.iter().zip(&self.std))
             .map(|(&v, (&m, &s))| (v - m) / s)
             .collect())
-    }
-}
-
-impl SceneTargets {
-    /// The normalized targets of `frames`, [frames, dim].
-    fn batch(&self, data: &MultiDataset, frames: &[FrameRef]) -> Result<Tensor, TrainError> {
-        let rows = frames
-            .iter()
-            .map(|&f| self.target(data, f))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(Tensor::from_vec(
-            rows.concat(),
-            (frames.len(), self.dim()),
-            &Device::Cpu,
-        )?)
     }
 }
 

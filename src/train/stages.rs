@@ -313,11 +313,13 @@ impl StageModel {
                 features,
                 probe,
             } => {
-                // The probe and its targets come together (fill_missing_tensors makes the one
-                // where prepare makes the other); a probe without targets is a caller's bug.
+                // With a weight, the probe and its targets come together (fill_missing_tensors
+                // makes the one where prepare makes the other). Without one, a probe the
+                // checkpoint carries is not read (a kept step-NNNNNN copy of a probed run
+                // evaluated without its trainer_state.json).
                 let probed = match (probe.as_ref(), inputs.scene.as_ref()) {
-                    (Some(p), Some(t)) if inputs.memory_probe > 0.0 => Some((p, t)),
-                    (None, _) if inputs.memory_probe == 0.0 => None,
+                    _ if inputs.memory_probe == 0.0 => None,
+                    (Some(p), Some(t)) => Some((p, t)),
                     _ => {
                         return Err(TrainError::Invalid(
                             "--memory-probe needs both the memory_probe tensors and the scene \
