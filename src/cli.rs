@@ -221,6 +221,7 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
             "model_name": c.model_name,
             "memory_mode": c.memory_mode.as_str(),
             "history_length": c.hamlet.history_length,
+            "history_spacing": c.history_spacing(),
             "moment_tokens": c.hamlet.moment_tokens,
             "action_horizon": c.action_head.action_horizon,
             "inference_noise_scale": c.action_head.inference_noise_scale,
@@ -244,8 +245,10 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
     println!("model          {}", c.model_name);
     println!("memory mode    {}", c.memory_mode);
     println!(
-        "history        T = {} steps, n_m = {} moment tokens",
-        c.hamlet.history_length, c.hamlet.moment_tokens
+        "history        T = {} steps {} apart, n_m = {} moment tokens",
+        c.hamlet.history_length,
+        c.history_spacing(),
+        c.hamlet.moment_tokens
     );
     println!(
         "action chunk   k = {} × {} dims, served {} per call; state {} dims",

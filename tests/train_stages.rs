@@ -1344,3 +1344,53 @@ fn memory_probe_reads_the_scene_from_the_memory_and_only_adds_to_the_loss() {
         .to_string();
     assert!(err.contains("--memory-probe -1"), "{err}");
 }
+
+/// `--history-stride S` trains on frames S steps apart (the step-0 loss differs from the
+/// default spacing's with everything else the same), stores S in the checkpoint with an
+/// actions-per-call that keeps it (the init served whole chunks of 4, which cannot keep
+/// entries 2 steps apart), serves with that window, and is checked on resume.
+#[test]
+fn history_stride_changes_the_window_is_saved_served_and_checked() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let run = |name: &str, stride: Option<usize>| -> Result<(f64, PathBuf), String> {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 2, 6, 1e-3);
+        a.init = Some(init.clone());
+        a.history_stride = stride;
+        a.checkpoint_every = 0;
+        train(Stage::Hamlet, &a).map_err(|e| e.to_string())?;
+        Ok((TrainerState::load(&out).expect("state").log[0].loss, out))
+    };
+    let (plain, plain_dir) = run("plain", None).expect("default spacing");
+    let (strided, dir) = run("strided", Some(2)).expect("stride 2");
+    assert_ne!(
+        plain.to_bits(),
+        strided.to_bits(),
+        "stride 2 gave the default spacing's step-0 loss {plain}: the window did not change"
+    );
+    let plain_cfg = Checkpoint::load(&plain_dir).expect("load").config;
+    assert_eq!(plain_cfg.hamlet.history_stride, None);
+    assert_eq!(plain_cfg.action_head.actions_per_call, None);
+    let cfg = Checkpoint::load(&dir).expect("load").config;
+    assert_eq!(cfg.hamlet.history_stride, Some(2));
+    assert_eq!(cfg.action_head.actions_per_call, Some(2));
+    assert_eq!(
+        TrainerState::load(&dir).expect("state").run.history_stride,
+        Some(2)
+    );
+    let policy = Policy::load(&dir, None).expect("serve the strided checkpoint");
+    assert_eq!((policy.actions_per_call(), policy.new_memory().stride()), (2, 1));
+
+    let mut resume = args(&data, dir.clone(), 2, 6, 1e-3);
+    resume.init = Some(init.clone());
+    resume.resume = true;
+    resume.history_stride = Some(4);
+    let err = train(Stage::Hamlet, &resume)
+        .expect_err("another stride on resume")
+        .to_string();
+    assert!(err.contains("--history-stride 4 (saved: 2)"), "{err}");
+    let err = run("zero", Some(0)).expect_err("stride 0");
+    assert!(err.contains("--history-stride 0"), "{err}");
+}

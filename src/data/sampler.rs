@@ -49,7 +49,8 @@ pub struct SampleConfig {
     pub action_dim: usize,
     /// T: frames per sample, the target frame included.
     pub history_length: usize,
-    /// Frames between consecutive history frames (k: the actions one inference call executes).
+    /// Frames between consecutive history frames: [`PolicyConfig::history_spacing`] (the
+    /// action horizon k unless the config's `hamlet.history_stride` says otherwise).
     pub history_stride: usize,
     /// k: actions per target chunk.
     pub action_horizon: usize,
@@ -65,7 +66,7 @@ impl SampleConfig {
             state_dim: cfg.embodiment.state_dim,
             action_dim: cfg.embodiment.action_dim,
             history_length: cfg.hamlet.history_length,
-            history_stride: k,
+            history_stride: cfg.history_spacing(),
             action_horizon: k,
             negative_min_gap: k,
         }
@@ -526,6 +527,16 @@ mod tests {
         assert_eq!(history_frames(20, 4, 16), vec![0, 0, 4, 20]);
         assert_eq!(history_frames(0, 4, 16), vec![0, 0, 0, 0]);
         assert_eq!(history_frames(7, 1, 16), vec![7]);
+    }
+
+    #[test]
+    fn the_sample_spacing_is_the_configs_history_stride_else_the_horizon() {
+        assert_eq!(tiny_cfg().history_stride, 16);
+        let mut cfg = PolicyConfig::tiny();
+        cfg.hamlet.history_stride = Some(4);
+        let sc = SampleConfig::from_policy(&cfg);
+        assert_eq!((sc.history_stride, sc.action_horizon), (4, 16));
+        assert_eq!(sc.negative_min_gap, 16, "TCL's gap stays the horizon");
     }
 
     #[test]

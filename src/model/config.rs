@@ -119,6 +119,12 @@ pub struct HamletConfig {
     pub moment_tokens: usize,
     /// T: steps of history the memory module sees (current step included).
     pub history_length: usize,
+    /// Environment steps between two history entries. Absent: the action horizon k (the
+    /// paper's spacing, one entry per executed chunk). A shorter spacing (a divisor of k, served
+    /// with `actions_per_call` dividing it) puts the recent past in the window, at the cost of
+    /// reaching back only `(T − 1) · spacing` steps; see [`PolicyConfig::history_spacing`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub history_stride: Option<usize>,
     pub memory: MemoryConfig,
 }
 
@@ -158,9 +164,10 @@ pub struct ActionHeadConfig {
     /// --noise-scale` overrides it. Absent in older configs: 1.
     #[serde(default = "one")]
     pub inference_noise_scale: f32,
-    /// Actions returned per call when serving: a divisor of `action_horizon` (with a history),
+    /// Actions returned per call when serving: a divisor of the history spacing (with a
+    /// history; the spacing is `action_horizon` unless `hamlet.history_stride` says otherwise),
     /// the first actions of each chunk. The history then reads every
-    /// `action_horizon / actions_per_call`-th call, so it stays at the training offsets. A
+    /// `spacing / actions_per_call`-th call, so it stays at the training offsets. A
     /// serving setting the checkpoint recommends; `hamlet serve --actions-per-call` overrides
     /// it. Absent: the whole chunk.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -176,22 +183,23 @@ pub fn is_valid_noise_scale(scale: f32) -> bool {
     scale.is_finite() && scale >= 0.0
 }
 
-/// Checks an actions-per-call setting against the chunk length `horizon` and the history
-/// length; the message names what was wrong and what was expected.
+/// Checks an actions-per-call setting against the chunk length `horizon`, the history length
+/// and the history's spacing in steps; the message names what was wrong and what was expected.
 pub fn check_actions_per_call(
     k: usize,
     horizon: usize,
     history_length: usize,
+    spacing: usize,
 ) -> Result<(), String> {
     if k == 0 || k > horizon {
         return Err(format!(
             "actions per call must be between 1 and the chunk length {horizon}, got {k}"
         ));
     }
-    if history_length > 1 && !horizon.is_multiple_of(k) {
+    if history_length > 1 && !spacing.is_multiple_of(k) {
         return Err(format!(
-            "actions per call must divide the chunk length {horizon} (the history is trained \
-             {horizon} steps apart, so it reads every ({horizon} / actions per call)-th call), got {k}"
+            "actions per call must divide the history spacing {spacing} (the history is trained \
+             {spacing} steps apart, so it reads every ({spacing} / actions per call)-th call), got {k}"
         ));
     }
     Ok(())
@@ -282,6 +290,7 @@ impl PolicyConfig {
             hamlet: HamletConfig {
                 moment_tokens: 4,
                 history_length: 4,
+                history_stride: None,
                 memory: MemoryConfig {
                     num_layers: 2,
                     num_heads: 4,
@@ -341,6 +350,14 @@ impl PolicyConfig {
         }
     }
 
+    /// Environment steps between two history entries, in training and (through
+    /// `actions_per_call`) when serving: `hamlet.history_stride`, else the action horizon.
+    pub fn history_spacing(&self) -> usize {
+        self.hamlet
+            .history_stride
+            .unwrap_or(self.action_head.action_horizon)
+    }
+
     /// Backbone feature width d (the language model's hidden size).
     pub fn feature_dim(&self) -> usize {
         self.language.hidden_size
@@ -386,6 +403,10 @@ impl PolicyConfig {
         check(
             h.history_length > 0,
             "hamlet.history_length must be at least 1".into(),
+        )?;
+        check(
+            h.history_stride != Some(0),
+            "hamlet.history_stride must be at least 1 (steps between history entries)".into(),
         )?;
         check(h.memory.num_heads > 0 && l.hidden_size.is_multiple_of(h.memory.num_heads) && (l.hidden_size / h.memory.num_heads).is_multiple_of(2),
             format!("language.hidden_size {} must split into hamlet.memory.num_heads {} heads of even width", l.hidden_size, h.memory.num_heads))?;
@@ -441,10 +462,15 @@ impl PolicyConfig {
                 a.inference_noise_scale
             ),
         )?;
-        if let Some(k) = a.actions_per_call {
-            check_actions_per_call(k, a.action_horizon, self.served_history_length())
-                .map_err(|e| format!("action_head.actions_per_call: {e}"))?;
-        }
+        // Checked also when absent (the whole chunk): a history spacing shorter than the chunk
+        // needs a divisor of it served per call.
+        check_actions_per_call(
+            a.served_actions_per_call(),
+            a.action_horizon,
+            self.served_history_length(),
+            self.history_spacing(),
+        )
+        .map_err(|e| format!("action_head.actions_per_call: {e}"))?;
         Ok(())
     }
 }
@@ -528,5 +554,39 @@ mod tests {
         cfg.action_head.actions_per_call = None;
         let json = serde_json::to_value(&cfg).unwrap();
         assert!(json["action_head"].get("actions_per_call").is_none());
+    }
+
+    #[test]
+    fn a_history_stride_sets_the_spacing_and_what_a_call_may_serve() {
+        let mut cfg = PolicyConfig::tiny();
+        assert_eq!(cfg.history_spacing(), 16, "absent: the action horizon");
+        let json = serde_json::to_value(&cfg).unwrap();
+        assert!(json["hamlet"].get("history_stride").is_none(), "written only when set");
+
+        cfg.hamlet.history_stride = Some(4);
+        assert_eq!(cfg.history_spacing(), 4);
+        // Whole chunks would put the served entries 16 steps apart, not 4.
+        let err = cfg.validate().unwrap_err();
+        assert!(
+            err.contains("actions_per_call") && err.contains("history spacing 4") && err.contains("16"),
+            "{err}"
+        );
+        cfg.action_head.actions_per_call = Some(4);
+        cfg.validate().unwrap();
+        cfg.action_head.actions_per_call = Some(2);
+        cfg.validate().unwrap();
+        cfg.action_head.actions_per_call = Some(8);
+        assert!(cfg.validate().unwrap_err().contains("history spacing 4"));
+        // A spacing beyond the chunk is fine: the calls between entries are skipped.
+        cfg.hamlet.history_stride = Some(32);
+        cfg.validate().unwrap();
+        cfg.hamlet.history_stride = Some(0);
+        assert!(cfg.validate().unwrap_err().contains("hamlet.history_stride"));
+
+        cfg.hamlet.history_stride = Some(4);
+        cfg.action_head.actions_per_call = Some(4);
+        let back: PolicyConfig =
+            serde_json::from_str(&serde_json::to_string(&cfg).unwrap()).unwrap();
+        assert_eq!(back.hamlet.history_stride, Some(4));
     }
 }

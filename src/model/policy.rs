@@ -158,17 +158,19 @@ impl Policy {
     }
 
     /// Serves the first `k` actions of each chunk instead of all of them, and makes new
-    /// histories read every `(action_horizon / k)`-th call, so that a client executing each
+    /// histories read every `(spacing / k)`-th call, so that a client executing each
     /// returned chunk whole (and calling again `k` steps later) gives the memory the frames
-    /// the model was trained on, `action_horizon` steps apart, while the action head re-plans
-    /// from a fresh observation more often. Errors when `k` is 0, longer than the chunk, or
-    /// (with a history) not a divisor of it.
+    /// the model was trained on, [`PolicyConfig::history_spacing`] steps apart (the action
+    /// horizon unless the config sets `hamlet.history_stride`), while the action head
+    /// re-plans from a fresh observation more often. Errors when `k` is 0, longer than the
+    /// chunk, or (with a history) not a divisor of the spacing.
     /// Starts as the checkpoint's `action_head.actions_per_call` (the whole chunk if absent).
     pub fn set_actions_per_call(&mut self, k: usize) -> Result<(), String> {
         crate::model::config::check_actions_per_call(
             k,
             self.config.action_head.action_horizon,
             self.history_length(),
+            self.config.history_spacing(),
         )?;
         self.config.action_head.actions_per_call = Some(k);
         Ok(())
@@ -183,7 +185,7 @@ impl Policy {
     fn history_stride(&self) -> usize {
         match self.config.memory_mode {
             MemoryMode::SingleFrame => 1,
-            _ => self.config.action_head.action_horizon / self.actions_per_call(),
+            _ => self.config.history_spacing() / self.actions_per_call(),
         }
     }
 
@@ -666,6 +668,14 @@ mod tests {
         ckpt.config.action_head.actions_per_call = Some(4);
         let q = Policy::from_checkpoint(&ckpt, None).unwrap();
         assert_eq!((q.actions_per_call(), q.new_memory().stride()), (4, 4));
+        // Trained 8 steps apart: 2 calls of 4 actions between entries; 16 is then refused.
+        ckpt.config.hamlet.history_stride = Some(8);
+        let mut r = Policy::from_checkpoint(&ckpt, None).unwrap();
+        assert_eq!(r.new_memory().stride(), 2);
+        let err = r.set_actions_per_call(16).unwrap_err();
+        assert!(err.contains("history spacing 8"), "{err}");
+        r.set_actions_per_call(8).unwrap();
+        assert_eq!(r.new_memory().stride(), 1);
     }
 
     #[test]

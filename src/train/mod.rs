@@ -237,6 +237,11 @@ pub struct TrainArgs {
     /// T, steps of history (hamlet and multiframe) [default: the checkpoint's].
     #[arg(long, env = "HAMLET_TRAIN_HISTORY")]
     pub history: Option<usize>,
+    /// Steps between two history frames (hamlet and multiframe); stored in the checkpoint's
+    /// `hamlet.history_stride`, so serving keeps it (`--actions-per-call` must divide it)
+    /// [default: the checkpoint's, else the action horizon].
+    #[arg(long, env = "HAMLET_TRAIN_HISTORY_STRIDE")]
+    pub history_stride: Option<usize>,
     /// Write a checkpoint every N steps (0: only at the end).
     #[arg(long, env = "HAMLET_TRAIN_CHECKPOINT_EVERY", default_value_t = 500)]
     pub checkpoint_every: u64,
@@ -320,6 +325,7 @@ impl TrainArgs {
             warmup_ratio: None,
             max_grad_norm: None,
             history: None,
+            history_stride: None,
             checkpoint_every: 500,
             keep_checkpoints: false,
             stop_at: None,
@@ -349,6 +355,10 @@ pub struct RunConfig {
     pub max_grad_norm: f64,
     pub adamw: AdamWConfig,
     pub history_length: usize,
+    /// `--history-stride` as resolved (absent: the action horizon; runs saved before it existed
+    /// had that).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub history_stride: Option<usize>,
     pub data: Vec<PathBuf>,
     /// `--data-repeat`, one count per `data` entry (empty: 1 each; runs saved before it existed
     /// had none).
@@ -575,7 +585,10 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     let (cfg, data, inputs) = prepare(
         stage,
         &ckpt,
-        run.history_length,
+        History {
+            length: run.history_length,
+            stride: run.history_stride,
+        },
         datasets,
         Feeding {
             seed: run.seed,
@@ -792,11 +805,18 @@ struct Feeding {
     cache_dtype: CacheDtype,
 }
 
+/// The window a history stage trains on: T and the steps between its frames (None: the
+/// action horizon).
+struct History {
+    length: usize,
+    stride: Option<usize>,
+}
+
 /// The stage's model config, the sampled datasets and the inputs every loss reads.
 fn prepare(
     stage: Stage,
     ckpt: &Checkpoint,
-    history_length: usize,
+    history: History,
     datasets: Vec<LeRobotDataset>,
     feeding: Feeding,
     tokenizer_file: &Path,
@@ -810,8 +830,21 @@ fn prepare(
         cache_dtype,
     } = feeding;
     let mut cfg = ckpt.config.clone();
-    cfg.hamlet.history_length = history_length;
+    cfg.hamlet.history_length = history.length;
+    cfg.hamlet.history_stride = history.stride;
     cfg.memory_mode = stage.memory_mode();
+    // A history spacing the served calls cannot keep (a whole chunk per call with entries 4
+    // steps apart) would serve another window than the trained one: serve one spacing's worth
+    // of actions per call instead, the most that keeps it.
+    let spacing = cfg.history_spacing();
+    if stage.uses_history()
+        && cfg.hamlet.history_length > 1
+        && !spacing.is_multiple_of(cfg.action_head.served_actions_per_call())
+    {
+        let most = spacing.min(cfg.action_head.action_horizon);
+        let k = (1..=most).rev().find(|k| spacing.is_multiple_of(*k));
+        cfg.action_head.actions_per_call = k;
+    }
     cfg.validate()
         .map_err(|m| TrainError::Invalid(format!("model config: {m}")))?;
     // Built once per run: every step's loss reads the same [k] weights.
@@ -902,7 +935,10 @@ pub fn evaluate(
         .iter()
         .map(LeRobotDataset::open)
         .collect::<Result<_, _>>()?;
-    let history = ckpt.config.hamlet.history_length;
+    let history = History {
+        length: ckpt.config.hamlet.history_length,
+        stride: ckpt.config.hamlet.history_stride,
+    };
     let (gripper_offsets, memory_probe) = trained_scene_targets(checkpoint);
     let (cfg, data, inputs) = prepare(
         stage,
@@ -1023,6 +1059,15 @@ fn fresh_run(
         (true, Some(t)) => t,
         _ => ckpt.config.hamlet.history_length,
     };
+    let history_stride = match (stage.uses_history(), args.history_stride) {
+        (true, Some(0)) => {
+            return Err(TrainError::Invalid(
+                "--history-stride 0: expected the steps between history frames, at least 1".into(),
+            ))
+        }
+        (true, Some(k)) => Some(k),
+        _ => ckpt.config.hamlet.history_stride,
+    };
     let run = RunConfig {
         stage,
         total_steps: args.steps.unwrap_or(2000),
@@ -1036,6 +1081,7 @@ fn fresh_run(
             ..AdamWConfig::default()
         },
         history_length,
+        history_stride,
         data: args.data.clone(),
         data_repeat: checked_data_repeat(&args.data, &args.data_repeat)?,
         init: args.init.clone(),
@@ -1306,6 +1352,12 @@ fn check_resume(
             "history",
             args.history.map(|v| v.to_string()),
             run.history_length.to_string(),
+        );
+        let show_stride = |s: Option<usize>| s.map_or("the action horizon".into(), |k| k.to_string());
+        check(
+            "history-stride",
+            args.history_stride.map(|k| show_stride(Some(k))),
+            show_stride(run.history_stride),
         );
     }
     if args.data != run.data {
