@@ -44,6 +44,7 @@ HOVER_Z = 0.32
 SPEED_RANGE = (0.55, 1.0)
 WAYPOINT_OFFSET = 0.06  # max lateral offset of the transit waypoint (table units)
 WAYPOINT_BUMP = 0.08  # max extra height of the transit waypoint
+MAX_WAYPOINT_OFFSET = 0.2  # largest lateral waypoint offset accepted
 MAX_WAIT = 2
 #: largest place jitter accepted: a jittered cube must still rest on the pad
 #: (world.SITE_HALF = 0.085 is the pad's half width)
@@ -58,12 +59,20 @@ class ScriptedExpert:
         seed: seeds the expert's own randomization (speeds, waypoints, waits, place jitter).
         place_jitter: max offset (per axis, table units) of a cube's place from the pad's
             center; 0 (the default) places on the center.
+        waypoint_offset: max lateral offset of the transit waypoint (default
+            :data:`WAYPOINT_OFFSET`); 0 makes every transit straight (in x/y; the height bump
+            stays). The random draws are the same either way, so the rest of a seed's episode
+            (speeds, waits, bumps) does not change with it.
     """
 
-    def __init__(self, env: gym.Env, seed: int | None = None, place_jitter: float = 0.0) -> None:
+    def __init__(self, env: gym.Env, seed: int | None = None, place_jitter: float = 0.0,
+                 waypoint_offset: float = WAYPOINT_OFFSET) -> None:
         if not 0.0 <= place_jitter <= MAX_PLACE_JITTER:
             raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on the pad), got {place_jitter}")
+        if not 0.0 <= waypoint_offset <= MAX_WAYPOINT_OFFSET:
+            raise ValueError(f"waypoint_offset must be in [0, {MAX_WAYPOINT_OFFSET}] (table units), got {waypoint_offset}")
         self.place_jitter = float(place_jitter)
+        self.waypoint_offset = float(waypoint_offset)
         # the unwrapped TabletopEnv (typed loosely: the expert only reads its public state)
         self.env: Any = env.unwrapped
         # a stream of its own: the env's np_random is seeded from the same integer
@@ -169,7 +178,10 @@ class ScriptedExpert:
         n = float(np.hypot(*d))
         if n > 0.1:
             perp = np.array([-d[1], d[0]]) / n
-            m = (va + vb) / 2 + perp * self.rng.uniform(-WAYPOINT_OFFSET, WAYPOINT_OFFSET)
+            # one draw whatever the range (uniform(-0, 0) draws too), so the rest of the episode
+            # does not depend on it
+            w = self.waypoint_offset
+            m = (va + vb) / 2 + perp * self.rng.uniform(-w, w)
             self._go(m[0], m[1], HOVER_Z + self.rng.uniform(0.0, WAYPOINT_BUMP))
         self._go(b[0], b[1], HOVER_Z)
 
@@ -244,11 +256,12 @@ def move_action(grip: np.ndarray, target: np.ndarray, sxy: float, sz: float, gri
     return np.array([s[0] / MAX_XY_SPEED, s[1] / MAX_XY_SPEED, s[2] / MAX_Z_SPEED, grip_cmd], dtype=np.float32)
 
 
-def make_expert(env: gym.Env, seed: int | None = None, place_jitter: float = 0.0) -> ScriptedExpert:
+def make_expert(env: gym.Env, seed: int | None = None, place_jitter: float = 0.0,
+                waypoint_offset: float = WAYPOINT_OFFSET) -> ScriptedExpert:
     """A scripted expert for ``env``: a callable ``expert(obs) -> action`` (float32 ``(4,)``).
 
     The expert follows the env across resets (it re-plans at the first call of each episode);
     ``seed`` makes its randomization (speeds, approach waypoints, waits, place jitter)
-    reproducible. ``place_jitter``: see :class:`ScriptedExpert`.
+    reproducible. ``place_jitter``, ``waypoint_offset``: see :class:`ScriptedExpert`.
     """
-    return ScriptedExpert(env, seed=seed, place_jitter=place_jitter)
+    return ScriptedExpert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset)

@@ -41,7 +41,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from . import ACTION_NAMES, FPS, INSTRUCTIONS, SCENE_NAMES, STATE_NAMES, TASKS, make, make_expert, task_name
-from .expert import MAX_PLACE_JITTER, move_action
+from .expert import MAX_PLACE_JITTER, MAX_WAYPOINT_OFFSET, WAYPOINT_OFFSET, move_action
 from .reactive import ReactiveExpert
 from .world import GRASP_TOL, IMAGE_SIZE, snap
 
@@ -171,6 +171,7 @@ def rollout_expert(
     miss_rate: float = 0.0,
     place_jitter: float = 0.0,
     place_miss_rate: float = 0.0,
+    waypoint_offset: float = WAYPOINT_OFFSET,
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -203,9 +204,12 @@ def rollout_expert(
     rounds) finishes the place, and the scripted expert goes on after the release. From the
     start of the detour to the release the recorded actions are the feedback expert's: towards
     the place pose with the object held, never an open short of it.
+
+    ``waypoint_offset``: the expert's largest lateral detour on a transit (see
+    :class:`hamlet_sim.expert.ScriptedExpert`); 0: straight transits.
     """
     obs, info = env.reset(seed=seed)
-    expert = make_expert(env, seed=seed, place_jitter=place_jitter)
+    expert = make_expert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset)
     noise_rng = np.random.default_rng([int(seed), 0xDA27])
     miss_rng = np.random.default_rng([int(seed), 0x3155])
     observations, actions, scenes = [], [], []
@@ -314,6 +318,7 @@ def record(
     miss_rate: float = 0.0,
     place_jitter: float = 0.0,
     place_miss_rate: float = 0.0,
+    waypoint_offset: float = WAYPOINT_OFFSET,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -324,8 +329,8 @@ def record(
     pose to the first object, where the state is the same in every episode and only the images
     tell where to go); used to oversample that phase in training.
 
-    ``action_noise``, ``miss_rate``, ``place_jitter`` and ``place_miss_rate``: see
-    :func:`rollout_expert`.
+    ``action_noise``, ``miss_rate``, ``place_jitter``, ``place_miss_rate`` and
+    ``waypoint_offset``: see :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
@@ -337,6 +342,8 @@ def record(
         raise ValueError(f"place_miss_rate must be in [0, 1], got {place_miss_rate}")
     if not 0.0 <= place_jitter <= MAX_PLACE_JITTER:
         raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on its pad), got {place_jitter}")
+    if not 0.0 <= waypoint_offset <= MAX_WAYPOINT_OFFSET:
+        raise ValueError(f"waypoint_offset must be in [0, {MAX_WAYPOINT_OFFSET}] (table units), got {waypoint_offset}")
     writer = DatasetWriter(out, task, overwrite=overwrite)
     env = make(writer.task)
     attempt = seed
@@ -350,7 +357,7 @@ def record(
                 + (f" (is --action-noise {action_noise} too large?)" if action_noise > 0 else "")
             )
         observations, actions, info, scenes = rollout_expert(
-            env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate
+            env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate, waypoint_offset
         )
         attempt += 1
         if not info["success"]:
@@ -513,6 +520,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f"put cubes down up to R (per axis, at most {MAX_PLACE_JITTER}) off the pads' centers, so "
         "later grasps are not at a pad's center (default 0: on the center)",
     )
+    p.add_argument(
+        "--waypoint-offset",
+        type=float,
+        default=WAYPOINT_OFFSET,
+        metavar="W",
+        help=f"the expert's largest lateral detour on a transit between hover poses (table units, "
+        f"at most {MAX_WAYPOINT_OFFSET}; default {WAYPOINT_OFFSET}; 0: straight transits, the rest "
+        "of each seed's episode unchanged)",
+    )
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error("--episodes must be at least 1")
@@ -526,6 +542,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--place-miss-rate must be in [0, 1]")
     if not 0.0 <= args.place_jitter <= MAX_PLACE_JITTER:
         p.error(f"--place-jitter must be in [0, {MAX_PLACE_JITTER}]")
+    if not 0.0 <= args.waypoint_offset <= MAX_WAYPOINT_OFFSET:
+        p.error(f"--waypoint-offset must be in [0, {MAX_WAYPOINT_OFFSET}]")
     try:
         info = record(
             args.task,
@@ -539,6 +557,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             miss_rate=args.miss_rate,
             place_jitter=args.place_jitter,
             place_miss_rate=args.place_miss_rate,
+            waypoint_offset=args.waypoint_offset,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

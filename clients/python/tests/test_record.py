@@ -312,6 +312,9 @@ def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureF
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--place-miss-rate", "2"])
     assert "--place-miss-rate must be in [0, 1]" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--waypoint-offset", "-0.01"])
+    assert "--waypoint-offset must be in [0, 0.2]" in capsys.readouterr().err
 
 
 def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -321,7 +324,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 

@@ -314,3 +314,50 @@ def test_place_jitter_puts_cubes_off_center_and_picks_them_up_there(name: str) -
         assert len(grasp_errors) >= 2 and max(grasp_errors) <= 1e-9  # picked up where it was put
     with pytest.raises(ValueError, match="place_jitter must be in"):
         make_expert(make(name), place_jitter=MAX_PLACE_JITTER + 0.01)
+
+
+def _carry_detours(name: str, seed: int, **kw: float) -> tuple[list[float], list[np.ndarray], bool]:
+    """The expert's episode: per carry (grasp to release), the largest distance of the
+    gripper's xy path from the straight line between the grasp and the release points; and
+    the actions, and whether it succeeded."""
+    env = make(name)
+    env.reset(seed=seed)
+    w = env.unwrapped.world
+    expert = make_expert(env, seed=seed, **kw)
+    detours, actions, path = [], [], []
+    info: dict = {}
+    done = False
+    while not done:
+        held = w.held
+        a = expert()
+        actions.append(a)
+        _, _, term, trunc, info = env.step(a)
+        done = term or trunc
+        if w.held is not None:
+            path.append(w.grip[:2].copy())
+        if held is not None and w.held is None:
+            p = np.array(path)
+            d = p[-1] - p[0]
+            n = float(np.hypot(*d))
+            if n > 0.1:  # a transit (the expert makes no waypoint on shorter moves)
+                detours.append(float(np.abs((p - p[0]) @ np.array([-d[1], d[0]]) / n).max()))
+            path = []
+    return detours, actions, bool(info["success"])
+
+
+@pytest.mark.parametrize("name", ["CoverAndStack", "SwapCubes"])
+def test_waypoint_offset_zero_carries_in_a_straight_line_and_changes_nothing_else(name: str) -> None:
+    """waypoint_offset=0: every carry goes straight from the grasp to the place (off the line by
+    the controller's grid at most), and the episode still succeeds; the default detours, and
+    passing the default explicitly is the same episode."""
+    from hamlet_sim.expert import MAX_WAYPOINT_OFFSET, WAYPOINT_OFFSET
+
+    straight, _, ok = _carry_detours(name, 3, waypoint_offset=0.0)
+    assert ok and len(straight) >= 2
+    assert max(straight) <= 2 * GRID, straight
+    default, acts, ok = _carry_detours(name, 3)
+    assert ok and max(default) > 0.01, default
+    _, same, _ = _carry_detours(name, 3, waypoint_offset=WAYPOINT_OFFSET)
+    assert len(same) == len(acts) and all(np.array_equal(a, b) for a, b in zip(acts, same))
+    with pytest.raises(ValueError, match="waypoint_offset must be in"):
+        make_expert(make(name), waypoint_offset=MAX_WAYPOINT_OFFSET + 0.01)

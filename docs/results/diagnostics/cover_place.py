@@ -13,7 +13,11 @@ and spread of the signed offset (a bias, or scatter), and the offset split along
 how many steps before the release the carried cup had hidden the cube from both cameras, and
 how much of the cube the cameras show at the release and when the carry starts its descent,
 and how high the gripper is at the release, and the carry's timing: steps from the lift to the
-descent, and how far the cup moved in them against how far it had to go.
+descent, and how far the cup moved in them against how far it had to go; and whether the carry
+corrects a lateral detour: the cup's offset across the line from the grasp point to the cube
+when it is half-way along it (the expert's transits pass a random waypoint up to 0.06 to the
+side there) against its offset across that line at the release (a slope near 1: the detour is
+never corrected; near 0: it is).
 
 ``--hold-open R`` is an intervention: while a cup is carried farther than R from the cube, an
 "open" command of the policy is executed as "close", so the policy cannot let go early. If it
@@ -74,7 +78,8 @@ def episode(client: PolicyClient | None, env: gym.Env, seed: int, hold_open: flo
     nearest = u.progress["nearest"]
     out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None,
                  "along": None, "across": None, "covered": False, "steps_hidden": None,
-                 "cube_pixels": None, "release_z": None, "descent": None, "held_open": 0}
+                 "cube_pixels": None, "release_z": None, "descent": None, "held_open": 0,
+           "mid_across": None}
     grasped_at, hidden_at, lifted = None, None, False
     lift = None  # (step, cup xy) when the carried cup first rises above LIFT_Z
     t, done = 0, False
@@ -110,6 +115,14 @@ def episode(client: PolicyClient | None, env: gym.Env, seed: int, hold_open: flo
                             "to_go": float(np.hypot(*(w.objects[0].xy - lift[1]))),
                             "cube_pixels": [blue_pixels(obs["table"]), blue_pixels(obs["wrist"])],
                         }
+                if lifted and out["mid_across"] is None and w.held is not None:
+                    # the carried cup's offset across the grasp-point -> cube line, half-way along it
+                    carry = w.objects[0].xy - grasped_at
+                    length = float(np.hypot(*carry))
+                    if length > 1e-6:
+                        rel, u_along = w.objects[w.held].xy - grasped_at, carry / length
+                        if rel @ u_along >= 0.5 * length:
+                            out["mid_across"] = float(rel[0] * u_along[1] - rel[1] * u_along[0])
                 if grasped_at is not None and hidden_at is None and w.held is not None:
                     if blue_pixels(obs["table"]) + blue_pixels(obs["wrist"]) == 0:
                         hidden_at = t  # the carried cup now hides the cube from both cameras
@@ -194,6 +207,17 @@ def main() -> None:
                   f"speed median {np.median(moved / np.maximum(steps, 1)):.4f} per step; "
                   f"correlation of steps with to-go {np.corrcoef(steps, to_go)[0, 1]:+.2f}, of moved with to-go "
                   f"{np.corrcoef(moved, to_go)[0, 1]:+.2f}")
+        pairs = np.array([(r["mid_across"], r["across"]) for r in rows
+                          if r["mid_across"] is not None and r["across"] is not None])
+        if len(pairs) > 2 and pairs[:, 1].std() == 0:
+            print(f"across the carry half-way along it, in {len(pairs)} of the releases: offset mean "
+                  f"{pairs[:, 0].mean():+.3f}, std {pairs[:, 0].std():.3f}; every release exactly on the line")
+        elif len(pairs) > 2:
+            slope = np.polyfit(pairs[:, 0], pairs[:, 1], 1)[0]
+            print(f"across the carry half-way along it, in {len(pairs)} of the releases: offset mean "
+                  f"{pairs[:, 0].mean():+.3f}, std {pairs[:, 0].std():.3f}; against the release's offset across it: "
+                  f"correlation {np.corrcoef(pairs[:, 0], pairs[:, 1])[0, 1]:+.2f}, slope {slope:+.2f} "
+                  f"(1: the detour kept, 0: corrected)")
         z = np.array([r["release_z"] for r in rows if r["release_z"] is not None])
         print(f"gripper height at the release: quartiles {np.percentile(z, 25):.2f} / {np.median(z):.2f} / "
               f"{np.percentile(z, 75):.2f} (the expert descends to about 0.06 before letting go)")
