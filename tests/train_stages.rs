@@ -1381,7 +1381,10 @@ fn history_stride_changes_the_window_is_saved_served_and_checked() {
         Some(2)
     );
     let policy = Policy::load(&dir, None).expect("serve the strided checkpoint");
-    assert_eq!((policy.actions_per_call(), policy.new_memory().stride()), (2, 1));
+    assert_eq!(
+        (policy.actions_per_call(), policy.new_memory().stride()),
+        (2, 1)
+    );
 
     let mut resume = args(&data, dir.clone(), 2, 6, 1e-3);
     resume.init = Some(init.clone());

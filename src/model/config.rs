@@ -561,14 +561,19 @@ mod tests {
         let mut cfg = PolicyConfig::tiny();
         assert_eq!(cfg.history_spacing(), 16, "absent: the action horizon");
         let json = serde_json::to_value(&cfg).unwrap();
-        assert!(json["hamlet"].get("history_stride").is_none(), "written only when set");
+        assert!(
+            json["hamlet"].get("history_stride").is_none(),
+            "written only when set"
+        );
 
         cfg.hamlet.history_stride = Some(4);
         assert_eq!(cfg.history_spacing(), 4);
         // Whole chunks would put the served entries 16 steps apart, not 4.
         let err = cfg.validate().unwrap_err();
         assert!(
-            err.contains("actions_per_call") && err.contains("history spacing 4") && err.contains("16"),
+            err.contains("actions_per_call")
+                && err.contains("history spacing 4")
+                && err.contains("16"),
             "{err}"
         );
         cfg.action_head.actions_per_call = Some(4);
@@ -581,7 +586,10 @@ mod tests {
         cfg.hamlet.history_stride = Some(32);
         cfg.validate().unwrap();
         cfg.hamlet.history_stride = Some(0);
-        assert!(cfg.validate().unwrap_err().contains("hamlet.history_stride"));
+        assert!(cfg
+            .validate()
+            .unwrap_err()
+            .contains("hamlet.history_stride"));
 
         cfg.hamlet.history_stride = Some(4);
         cfg.action_head.actions_per_call = Some(4);

@@ -1353,7 +1353,8 @@ fn check_resume(
             args.history.map(|v| v.to_string()),
             run.history_length.to_string(),
         );
-        let show_stride = |s: Option<usize>| s.map_or("the action horizon".into(), |k| k.to_string());
+        let show_stride =
+            |s: Option<usize>| s.map_or("the action horizon".into(), |k| k.to_string());
         check(
             "history-stride",
             args.history_stride.map(|k| show_stride(Some(k))),
