@@ -1396,4 +1396,14 @@ fn history_stride_changes_the_window_is_saved_served_and_checked() {
     assert!(err.contains("--history-stride 4 (saved: 2)"), "{err}");
     let err = run("zero", Some(0)).expect_err("stride 0");
     assert!(err.contains("--history-stride 0"), "{err}");
+    let mut single = args(&data, tmp.path().join("base"), 2, 6, 1e-3);
+    single.init = Some(init.clone());
+    single.history_stride = Some(2);
+    let err = train(Stage::Base, &single)
+        .expect_err("a stride for a single-frame stage")
+        .to_string();
+    assert!(
+        err.contains("--history-stride") && err.contains("base"),
+        "{err}"
+    );
 }

@@ -1066,7 +1066,13 @@ fn fresh_run(
             ))
         }
         (true, Some(k)) => Some(k),
-        _ => ckpt.config.hamlet.history_stride,
+        (false, Some(_)) => {
+            return Err(TrainError::Invalid(format!(
+                "--history-stride is for the stages that read a history (hamlet, multiframe); \
+                 {stage} reads one frame"
+            )))
+        }
+        (_, None) => ckpt.config.hamlet.history_stride,
     };
     let run = RunConfig {
         stage,
