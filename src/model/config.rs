@@ -120,8 +120,8 @@ pub struct HamletConfig {
     /// T: steps of history the memory module sees (current step included).
     pub history_length: usize,
     /// Environment steps between two history entries. Absent: the action horizon k (the
-    /// paper's spacing, one entry per executed chunk). A shorter spacing (a divisor of k, served
-    /// with `actions_per_call` dividing it) puts the recent past in the window, at the cost of
+    /// paper's spacing, one entry per executed chunk). A shorter spacing (served with an
+    /// `actions_per_call` that divides it) puts the recent past in the window, at the cost of
     /// reaching back only `(T − 1) · spacing` steps; see [`PolicyConfig::history_spacing`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub history_stride: Option<usize>,

@@ -9,11 +9,11 @@ set -euo pipefail
 ARM=${1:?usage: finetune.sh C|D OUT}; OUT=${2:?usage: finetune.sh C|D OUT}; shift 2
 cd "$(dirname "$0")/../../.."
 [ -d runs/s25/Z/step-008000 ] || { echo "needs runs/s25/Z/step-008000 (session25/trainP.sh 0 runs/s25/Z --stop-at 8000)" >&2; exit 1; }
-D=runs/data/s19
-DIRS=$(ls -d $D/clean/* $D/noisy/* $D/r1/* $D/r2/* $D/r3/* $D/pm/a $D/pm/b runs/data/s20/pm/* runs/data/s21/pm/*)
+. docs/results/session26/z_data.sh
+DIRS=$Z_DIRS
 if [ "$ARM" = D ]; then
   [ -d runs/data/s26/nodetour-noisy ] || { echo "needs docs/results/session26/record_nodetour.sh" >&2; exit 1; }
-  DIRS=$(echo "$DIRS" | grep -v -e "^$D/clean/CoverAndStack$" -e "^$D/noisy/CoverAndStack$"; echo runs/data/s26/nodetour-clean; echo runs/data/s26/nodetour-noisy)
+  DIRS=$(echo "$DIRS" | grep -v -e "^$Z_DATA_ROOT/clean/CoverAndStack$" -e "^$Z_DATA_ROOT/noisy/CoverAndStack$"; echo runs/data/s26/nodetour-clean; echo runs/data/s26/nodetour-noisy)
 fi
 DATA=$(echo "$DIRS" | paste -sd,)
 mkdir -p "$(dirname "$OUT")"

@@ -8,11 +8,10 @@
 set -euo pipefail
 T=${1:?usage: trainS.sh T STRIDE OUT [extra args]}; STRIDE=${2:?usage}; OUT=${3:?usage}; shift 3
 cd "$(dirname "$0")/../../.."
-[ -x target/release/hamlet ] || { echo "needs target/release/hamlet (cargo build --release)" >&2; exit 1; }
-[ -d runs/s19/model-4708c91 ] || { echo "needs runs/s19/model-4708c91 and the data: run docs/results/session23/demos.sh, then dagger.sh" >&2; exit 1; }
-D=runs/data/s19
-DATA=$(ls -d $D/clean/* $D/noisy/* $D/r1/* $D/r2/* $D/r3/* $D/pm/a $D/pm/b runs/data/s20/pm/* runs/data/s21/pm/* | paste -sd,)
+. docs/results/session26/z_data.sh
+[ -d runs/s19/model-4708c91 ] || { echo "needs runs/s19/model-4708c91 (docs/results/session23/demos.sh)" >&2; exit 1; }
+DATA=$(echo "$Z_DIRS" | paste -sd,)
 mkdir -p "$(dirname "$OUT")"
-exec target/release/hamlet train hamlet --init runs/s19/model-4708c91 --data $DATA \
+exec target/release/hamlet train hamlet --init runs/s19/model-4708c91 --data "$DATA" \
   --out "$OUT" --history "$T" --history-stride "$STRIDE" --state-dropout 0.3 --lead-weight 4:3 --lr 3e-4 --warmup-ratio 0.05 --seed 23 --steps 10000 \
   --cache-dtype f16 --threads "${THREADS:-2}" --checkpoint-every 1000 --keep-checkpoints --feature-cache runs/fc --no-progress "$@"
