@@ -79,7 +79,7 @@ def episode(client: PolicyClient | None, env: gym.Env, seed: int, hold_open: flo
     out: dict = {"seed": seed, "grasped": None, "release_distance": None, "release_offset": None,
                  "along": None, "across": None, "covered": False, "steps_hidden": None,
                  "cube_pixels": None, "release_z": None, "descent": None, "held_open": 0,
-           "mid_across": None}
+                 "mid_across": None}
     grasped_at, hidden_at, lifted = None, None, False
     lift = None  # (step, cup xy) when the carried cup first rises above LIFT_Z
     t, done = 0, False
