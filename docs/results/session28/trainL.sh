@@ -2,9 +2,10 @@
 # L: Z (runs/s25/Z, step 8000 of Z's 10000-step schedule) trained on for a second, longer
 # schedule at a third of Z's peak learning rate, on Z's data with Z's loss (--lead-weight 4:3,
 # --state-dropout 0.3). The question: is Z under-trained? Its 8000 steps of 16 samples are
-# 0.15 passes over the 851k frames, and the built-in model fails Cover-and-Stack on the
+# 0.15 passes over the 811k frames, and the built-in model fails Cover-and-Stack on the
 # layouts of its own training demonstrations as often as on new ones (session 28).
-# Usage: trainL.sh OUT [extra args]; session 28 ran it with THREADS=1 --steps 12000.
+# Usage: [SEED=N] trainL.sh OUT [extra args] (seed 29 unless SEED is set); session 28 ran
+# THREADS=1 trainL.sh runs/s28/L, then SEED=30 THREADS=1 trainL.sh runs/s28/L2 --stop-at 8000.
 set -euo pipefail
 OUT=${1:?usage: trainL.sh OUT [extra args]}; shift
 cd "$(dirname "$0")/../../.."
@@ -13,5 +14,5 @@ cd "$(dirname "$0")/../../.."
 DATA=$(echo "$Z_DIRS" | paste -sd,)
 mkdir -p "$(dirname "$OUT")"
 exec target/release/hamlet train hamlet --init runs/s25/Z --data "$DATA" \
-  --out "$OUT" --history 8 --state-dropout 0.3 --lead-weight 4:3 --lr 1e-4 --warmup-ratio 0.05 --seed 29 --steps 12000 \
+  --out "$OUT" --history 8 --state-dropout 0.3 --lead-weight 4:3 --lr 1e-4 --warmup-ratio 0.05 --seed "${SEED:-29}" --steps 12000 \
   --cache-dtype f16 --threads "${THREADS:-2}" --checkpoint-every 2000 --keep-checkpoints --feature-cache runs/fc --no-progress "$@"
