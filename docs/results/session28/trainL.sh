@@ -4,16 +4,18 @@
 # --state-dropout 0.3). The question: is Z under-trained? Its 8000 steps of 16 samples are
 # 0.15 passes over the 811k frames, and the built-in model fails Cover-and-Stack on the
 # layouts of its own training demonstrations as often as on new ones (session 28).
-# Usage: [SEED=N] [STEPS=N] [DATA=DIR,DIR…] trainL.sh OUT [extra args] (defaults: seed 29,
-# 12000 steps, Z's data); session 28 ran THREADS=1 trainL.sh runs/s28/L, then SEED=30 THREADS=1
+# Usage: [SEED=N] [STEPS=N] [DATA=DIR,DIR…] [INIT=DIR] [LR=X] [EVERY=N] trainL.sh OUT [extra
+# args] (defaults: seed 29, 12000 steps, Z's data, init runs/s25/Z, lr 1e-4, a checkpoint every
+# 2000 steps); session 28 ran THREADS=1 trainL.sh runs/s28/L, then SEED=30 THREADS=1
 # trainL.sh runs/s28/L2 --stop-at 8000 (trainK.sh sets DATA, SEED and STEPS).
 set -euo pipefail
 OUT=${1:?usage: trainL.sh OUT [extra args]}; shift
 cd "$(dirname "$0")/../../.."
 . docs/results/session26/z_data.sh
-[ -f runs/s25/Z/model.safetensors ] || { echo "needs runs/s25/Z (docs/results/session25/trainP.sh 0 runs/s25/Z --stop-at 8000)" >&2; exit 1; }
+INIT=${INIT:-runs/s25/Z}
+[ -f "$INIT/model.safetensors" ] || { echo "needs $INIT (runs/s25/Z: docs/results/session25/trainP.sh 0 runs/s25/Z --stop-at 8000)" >&2; exit 1; }
 DATA=${DATA:-$(echo "$Z_DIRS" | paste -sd,)}
 mkdir -p "$(dirname "$OUT")"
-exec target/release/hamlet train hamlet --init runs/s25/Z --data "$DATA" \
-  --out "$OUT" --history 8 --state-dropout 0.3 --lead-weight 4:3 --lr 1e-4 --warmup-ratio 0.05 --seed "${SEED:-29}" --steps "${STEPS:-12000}" \
-  --cache-dtype f16 --threads "${THREADS:-2}" --checkpoint-every 2000 --keep-checkpoints --feature-cache runs/fc --no-progress "$@"
+exec target/release/hamlet train hamlet --init "$INIT" --data "$DATA" \
+  --out "$OUT" --history 8 --state-dropout 0.3 --lead-weight 4:3 --lr "${LR:-1e-4}" --warmup-ratio 0.05 --seed "${SEED:-29}" --steps "${STEPS:-12000}" \
+  --cache-dtype f16 --threads "${THREADS:-2}" --checkpoint-every "${EVERY:-2000}" --keep-checkpoints --feature-cache runs/fc --no-progress "$@"
