@@ -8,8 +8,9 @@ drives Pick-and-Place Twice episodes with the reactive expert (so every call see
 correct run goes through) and, at every call, asks two episodes of the policy for a chunk from
 the same observation: one told the Twice instruction, one told the Thrice instruction (each
 keeps its own memory of the same frames). Per phase (transfers done: 0, 1, 2) it prints the
-mean first-8-action (dx, dy, dz) of each, the expert's, the cosine of each with the expert's,
-and how far apart the two chunks are. A policy that ignores the instruction gives the two the
+mean (dx, dy, dz) over each answer's first actions (8, or all of them where the server returns
+fewer per call, as the built-in model's 4), the expert's over the same steps, the cosine of each
+with the expert's, and how far apart the two answers are. A policy that ignores the instruction gives the two the
 same numbers after the second transfer too, where the expert (Twice) heads for the ready pose.
 """
 import argparse
@@ -30,10 +31,11 @@ p.add_argument("--seed", type=int, default=6000)
 p.add_argument("--correct-radius", type=float, default=0.12)
 args = p.parse_args()
 
-HEAD = 8  # actions of each chunk compared (the expert's next HEAD actions are what it does)
+HEAD = 8  # at most this many actions of each answer compared (the expert's next ones are what it does)
 env = gym.make("hamlet_sim/PickPlaceTwice-v0")
 instructions = {"twice": PickPlaceTwiceEnv.instruction, "thrice": PickPlaceThriceEnv.instruction}
 rows: dict[int, dict[str, list]] = {}
+heads_seen: set[int] = set()  # actions compared per call (HEAD, or the server's K if fewer)
 
 
 def cosine(a: np.ndarray, b: np.ndarray) -> float:
@@ -57,6 +59,10 @@ with PolicyClient(args.server) as client:
                     for k, ep in eps.items()
                 }
                 steps = len(chunks["twice"])
+                # a server that returns fewer actions per call than HEAD (--actions-per-call K)
+                # is compared over its K: skipping such calls would leave every phase empty
+                head = min(HEAD, steps)
+                heads_seen.add(head)
                 taken = []
                 for _ in range(steps):
                     a = expert(obs)
@@ -65,19 +71,22 @@ with PolicyClient(args.server) as client:
                     done = terminated or truncated
                     if done:
                         break
-                if len(taken) < HEAD:
+                if len(taken) < head:
                     continue
                 r = rows.setdefault(phase, {"twice": [], "thrice": [], "expert": [], "gap": []})
-                r["expert"].append(np.mean(np.asarray(taken[:HEAD])[:, :3], axis=0))
+                r["expert"].append(np.mean(np.asarray(taken[:head])[:, :3], axis=0))
                 for k in instructions:
-                    r[k].append(np.mean(chunks[k][:HEAD, :3], axis=0))
-                r["gap"].append(float(np.abs(chunks["twice"][:HEAD] - chunks["thrice"][:HEAD]).mean()))
+                    r[k].append(np.mean(chunks[k][:head, :3], axis=0))
+                r["gap"].append(float(np.abs(chunks["twice"][:head] - chunks["thrice"][:head]).mean()))
         finally:
             for ep in eps.values():
                 ep.end()
 
+if not rows:
+    raise SystemExit("no call could be compared: every episode ended before a call's actions were taken")
+compared = "/".join(str(h) for h in sorted(heads_seen))
 print(f"PickPlaceTwice driven by the reactive expert, {args.episodes} episodes from seed {args.seed}")
-print("phase = transfers done at the call; vectors = mean (dx, dy, dz) of the first 8 actions")
+print(f"phase = transfers done at the call; vectors = mean (dx, dy, dz) of the first {compared} actions of each call")
 print(f"{'phase':>5} {'calls':>5} | {'expert':>20} | {'told twice':>20} cos | {'told thrice':>20} cos | |twice-thrice|")
 for phase in sorted(rows):
     r = rows[phase]
