@@ -10,8 +10,9 @@ the same observation: one told the Twice instruction, one told the Thrice instru
 keeps its own memory of the same frames). Per phase (transfers done: 0, 1, 2) it prints the
 mean (dx, dy, dz) over each answer's first actions (8, or all of them where the server returns
 fewer per call, as the built-in model's 4), the expert's over the same steps, the cosine of each
-with the expert's, and how far apart the two answers are. A policy that ignores the instruction gives the two the
-same numbers after the second transfer too, where the expert (Twice) heads for the ready pose.
+with the expert's, and how far apart the two answers are. A policy that ignores the instruction
+gives the two the same numbers after the second transfer too, where the expert (Twice) heads
+for the ready pose.
 """
 import argparse
 import uuid
