@@ -5,7 +5,8 @@
 # scored 36.7-46.0 on seed 5000 (steps 1000 / 2000 / 3000 / 4000: 46.0 / 43.3 / 40.7 / 40.0).
 # The init is the built-in model as shipped (src/model/builtin, f16 weights of L step 8000; P
 # started from the f32 checkpoint, which this machine no longer has). Seed 34, a checkpoint
-# every 1000 steps. Usage: [THREADS=N] trainQ.sh [OUT] (default runs/s30/Q)
+# every 1000 steps. Usage: [THREADS=N] [SEED=N] [LR=X] trainQ.sh [OUT] (default runs/s30/Q); session 30
+# ran THREADS=1 trainQ.sh, then THREADS=1 SEED=35 LR=5e-5 trainQ.sh runs/s30/Q5.
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 . docs/results/session26/z_data.sh
@@ -14,5 +15,5 @@ R5=$(ls -d runs/data/s30/r5/*)
 N_Z=$(echo "$Z_DIRS" | wc -l); N_R5=$(echo "$R5" | wc -l)
 DATA=$(printf '%s\n%s\n' "$Z_DIRS" "$R5" | paste -sd,)
 REPEAT=$( (for _ in $(seq "$N_Z"); do echo 1; done; for _ in $(seq "$N_R5"); do echo 2; done) | paste -sd,)
-INIT=src/model/builtin SEED=34 LR=2e-5 STEPS=4000 EVERY=1000 DATA="$DATA" \
+INIT=src/model/builtin SEED=${SEED:-34} LR=${LR:-2e-5} STEPS=4000 EVERY=1000 DATA="$DATA" \
   exec docs/results/session28/trainL.sh "${1:-runs/s30/Q}" --data-repeat "$REPEAT"
