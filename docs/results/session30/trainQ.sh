@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Q: session 29's P (the built-in model trained on at lr 2e-5, warm-up 5 %, cosine over 4000
 # steps, Z's data and loss) with round 5 added (round5.sh: the built-in model's own states,
-# labelled by the feedback expert), entering each pass twice. P is the control: its checkpoints
-# scored 36.7-46.0 on seed 5000 (steps 1000 / 2000 / 3000 / 4000: 46.0 / 43.3 / 40.7 / 40.0).
+# labelled by the feedback expert), entering each pass twice. P is the control (session 30 ran
+# it again on this machine from the same init as PC, see README.md).
 # The init is the built-in model as shipped (src/model/builtin, f16 weights of L step 8000; P
 # started from the f32 checkpoint, which this machine no longer has). Seed 34, a checkpoint
 # every 1000 steps. Usage: [THREADS=N] [SEED=N] [LR=X] trainQ.sh [OUT] (default runs/s30/Q); session 30
