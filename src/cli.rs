@@ -265,8 +265,17 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
         .collect();
     println!("cameras        {}", cams.join(", "));
     println!(
-        "vision         {}² px, patch {}, d {}, {} layers",
-        c.vision.image_size, c.vision.patch_size, c.vision.hidden_size, c.vision.num_layers
+        "vision         {}² px, patch {}, d {}, {} layers, {} tokens per view{}",
+        c.vision.image_size,
+        c.vision.patch_size,
+        c.vision.hidden_size,
+        c.vision.num_layers,
+        c.vision.tokens_per_image(),
+        if c.vision.token_merge > 1 {
+            format!(" ({0}×{0} merged)", c.vision.token_merge)
+        } else {
+            String::new()
+        }
     );
     println!(
         "language       d {}, {} layers, {} heads",

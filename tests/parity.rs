@@ -13,7 +13,10 @@ fn golden_dir() -> PathBuf {
 }
 
 fn load() -> (Checkpoint, HashMap<String, Tensor>) {
-    let dir = golden_dir();
+    load_from(golden_dir())
+}
+
+fn load_from(dir: PathBuf) -> (Checkpoint, HashMap<String, Tensor>) {
     let ckpt = Checkpoint::load(&dir).expect("golden checkpoint loads");
     let reference = read_reference(&dir.join("reference.safetensors")).expect("reference loads");
     (ckpt, reference)
@@ -80,4 +83,16 @@ fn an_incomplete_reference_names_the_missing_tensor() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("action_head.input.noise"), "{err}");
+}
+
+#[test]
+fn a_tower_with_a_token_merge_matches_the_numpy_reference() {
+    // golden-merge/: patch 4 on 32² views (8×8 patches) merged 2×2 into 16 tokens per view.
+    let (ckpt, reference) =
+        load_from(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/golden-merge"));
+    assert_eq!(ckpt.config.vision.token_merge, 2);
+    let reports = check_parity(&ckpt, &reference, DEFAULT_TOLERANCE).unwrap();
+    assert_eq!(reports.len(), 1);
+    assert_eq!(reports[0].component, "backbone");
+    assert!(reports[0].passed, "{:?}", reports[0]);
 }

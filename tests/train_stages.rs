@@ -50,6 +50,7 @@ fn small_config() -> PolicyConfig {
         num_heads: 2,
         intermediate_size: 64,
         layer_norm_eps: 1e-6,
+        token_merge: 1,
     };
     cfg.language = LanguageConfig {
         vocab_size: 32,

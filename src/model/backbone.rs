@@ -23,7 +23,7 @@ pub const MOMENT_TOKEN_INIT_STD: f64 = 0.02;
 #[derive(Debug, Clone)]
 pub struct Backbone {
     vision: VisionModel,
-    /// Linear(d_v → d) from vision width to language width (`mlp1.0`).
+    /// Linear(r²·d_v → d) from the tower's (merged) token width to language width (`mlp1.0`).
     connector: Linear,
     language: LanguageModel,
     /// [n_m, d].
@@ -38,7 +38,7 @@ impl Backbone {
         let eagle = bb.pp("eagle_model");
         let vision = VisionModel::new(&cfg.vision, eagle.pp("vision_model").pp("vision_model"))?;
         let connector = Linear::new(
-            cfg.vision.hidden_size,
+            cfg.vision.merged_width(),
             cfg.language.hidden_size,
             true,
             eagle.pp("mlp1").pp("0"),
@@ -232,7 +232,7 @@ mod tests {
     fn output_shape_counts_views_text_and_moments() -> Result<()> {
         let (bb, cfg, _) = tiny()?;
         let tokens = Tensor::new(&[[2u32, 3, 4], [5, 6, 7]], &Device::Cpu)?;
-        let p = cfg.vision.patches_per_image();
+        let p = cfg.vision.tokens_per_image();
         let y = bb.forward(&images(2, 2, 0.0)?, &tokens, true)?;
         assert_eq!(y.dims(), &[2, 2 * p + 3 + 4, 128]);
         let y = bb.forward(&images(2, 8, 0.0)?, &tokens.to_dtype(DType::I64)?, false)?;
@@ -322,6 +322,7 @@ mod tests {
             num_heads: 3,
             intermediate_size: 40,
             layer_norm_eps: 1e-6,
+            token_merge: 1,
         };
         cfg.language.vocab_size = 12;
         cfg.language.hidden_size = 32;

@@ -78,11 +78,28 @@ pub struct VisionConfig {
     pub num_heads: usize,
     pub intermediate_size: usize,
     pub layer_norm_eps: f64,
+    /// r: after the tower, each r×r block of neighbouring patch tokens is concatenated into one
+    /// token of width r²·d_v (Eagle's pixel shuffle), so a finer patch grid reaches the
+    /// language model as no more tokens than a coarse one (patch 8, r = 2: a 64² view gives the
+    /// tower 64 patches and the language model 16 tokens, as patch 16 does). Absent: 1.
+    #[serde(default = "one_usize", skip_serializing_if = "is_one")]
+    pub token_merge: usize,
 }
 
 impl VisionConfig {
+    /// Patch tokens inside the tower per view (`(image_size / patch_size)²`).
     pub fn patches_per_image(&self) -> usize {
         (self.image_size / self.patch_size).pow(2)
+    }
+
+    /// Tokens per view after the token merge: what the language model sees of one camera.
+    pub fn tokens_per_image(&self) -> usize {
+        self.patches_per_image() / self.token_merge.pow(2).max(1)
+    }
+
+    /// Width of a token after the merge (`token_merge² · hidden_size`), the connector's input.
+    pub fn merged_width(&self) -> usize {
+        self.token_merge.pow(2) * self.hidden_size
     }
 }
 
@@ -176,6 +193,14 @@ pub struct ActionHeadConfig {
 
 fn one() -> f32 {
     1.0
+}
+
+fn one_usize() -> usize {
+    1
+}
+
+fn is_one(v: &usize) -> bool {
+    *v == 1
 }
 
 /// Whether `scale` can be a start-noise scale (`inference_noise_scale`, `--noise-scale`).
@@ -275,6 +300,7 @@ impl PolicyConfig {
                 num_heads: 4,
                 intermediate_size: 256,
                 layer_norm_eps: 1e-6,
+                token_merge: 1,
             },
             language: LanguageConfig {
                 vocab_size: 64,
@@ -376,6 +402,18 @@ impl PolicyConfig {
             format!(
                 "vision.image_size {} must be a multiple of vision.patch_size {}",
                 v.image_size, v.patch_size
+            ),
+        )?;
+        check(
+            v.token_merge > 0
+                && v.patch_size > 0
+                && (v.image_size / v.patch_size).is_multiple_of(v.token_merge),
+            format!(
+                "vision.token_merge {} must divide the patch grid's side (image_size {} / patch_size {} = {})",
+                v.token_merge,
+                v.image_size,
+                v.patch_size,
+                v.image_size / v.patch_size.max(1)
             ),
         )?;
         check(

@@ -4,7 +4,8 @@
 //! Dataflow: patchify (a stride-p convolution, written as unfold + matmul so autograd sees only
 //! primitive ops) → + learned position embedding → pre-norm encoder layers
 //! (`x += attn(layer_norm1(x))`, `x += mlp(layer_norm2(x))`, MLP with tanh-GELU as SigLIP's
-//! `gelu_pytorch_tanh`) → `post_layernorm`. Patches are numbered row-major.
+//! `gelu_pytorch_tanh`) → `post_layernorm` → (with `token_merge` r > 1) each r×r block of
+//! neighbouring tokens concatenated into one. Patches and merged tokens are numbered row-major.
 
 use candle_core::{bail, Module, Result, Tensor};
 use candle_nn::{Init, VarBuilder};
@@ -174,6 +175,13 @@ impl VisionModel {
                 cfg.patch_size
             );
         }
+        let side = cfg.image_size / cfg.patch_size;
+        if cfg.token_merge == 0 || !side.is_multiple_of(cfg.token_merge) {
+            bail!(
+                "vision.token_merge {} must divide the patch grid's side {side}",
+                cfg.token_merge
+            );
+        }
         if cfg.num_heads == 0 || !cfg.hidden_size.is_multiple_of(cfg.num_heads) {
             bail!(
                 "vision.hidden_size {} must be divisible by vision.num_heads {}",
@@ -200,22 +208,39 @@ impl VisionModel {
         })
     }
 
-    /// Image tokens per view.
+    /// Image tokens per view that leave the tower (after the token merge).
     pub fn num_patches(&self) -> usize {
-        self.cfg.patches_per_image()
+        self.cfg.tokens_per_image()
     }
 
-    pub fn hidden_size(&self) -> usize {
-        self.cfg.hidden_size
+    /// Width of the tokens that leave the tower (`token_merge² · hidden_size`).
+    pub fn output_width(&self) -> usize {
+        self.cfg.merged_width()
     }
 
-    /// `pixels` [N, 3, H, W] normalised to [-1, 1] → [N, n_patches, d_v].
+    /// `pixels` [N, 3, H, W] normalised to [-1, 1] → [N, tokens per view, r²·d_v].
     pub fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
         let mut x = self.embeddings.forward(pixels)?;
         for layer in &self.layers {
             x = layer.forward(&x)?;
         }
-        self.post_layernorm.forward(&x)
+        self.merge_tokens(&self.post_layernorm.forward(&x)?)
+    }
+
+    /// `[N, g·g, d]` → `[N, (g/r)², r²·d]`: merged token (i, j) is the concatenation of patch
+    /// tokens (r·i + a, r·j + b) for a, then b, in 0..r. A reshape, so a fine grid costs the
+    /// language model, the memory and the feature cache no more tokens.
+    fn merge_tokens(&self, x: &Tensor) -> Result<Tensor> {
+        let r = self.cfg.token_merge;
+        if r == 1 {
+            return Ok(x.clone());
+        }
+        let (n, _, d) = x.dims3()?;
+        let g = self.cfg.image_size / self.cfg.patch_size;
+        x.reshape((n, g / r, r, g / r, r, d))?
+            .permute((0, 1, 3, 2, 4, 5))?
+            .contiguous()?
+            .reshape((n, (g / r) * (g / r), r * r * d))
     }
 }
 
@@ -266,6 +291,44 @@ mod tests {
             .to_scalar::<f32>()?;
         assert!(diff < 1e-4, "patchify differs from conv2d by {diff}");
         Ok(())
+    }
+
+    #[test]
+    fn token_merge_concatenates_each_block_of_neighbouring_patches() -> Result<()> {
+        let mut cfg = PolicyConfig::tiny().vision;
+        cfg.patch_size = 8;
+        cfg.token_merge = 2;
+        let varmap = VarMap::new();
+        let model = VisionModel::new(
+            &cfg,
+            VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu),
+        )?;
+        let d = cfg.hidden_size;
+        // 8×8 patch tokens whose every entry names its patch: value = 100·row + column.
+        let grid: Vec<f32> = (0..64)
+            .flat_map(|p| std::iter::repeat_n((100 * (p / 8) + p % 8) as f32, d))
+            .collect();
+        let merged = model.merge_tokens(&Tensor::from_vec(grid, (1, 64, d), &Device::Cpu)?)?;
+        assert_eq!(merged.dims(), &[1, 16, 4 * d]);
+        assert_eq!(model.num_patches(), 16);
+        // Merged token (1, 2) holds patches (2, 4), (2, 5), (3, 4), (3, 5), in that order.
+        let token = merged.i((0, 4 + 2))?.to_vec1::<f32>()?;
+        let firsts: Vec<f32> = (0..4).map(|k| token[k * d]).collect();
+        assert_eq!(firsts, vec![204.0, 205.0, 304.0, 305.0]);
+        Ok(())
+    }
+
+    #[test]
+    fn a_token_merge_that_does_not_divide_the_grid_is_refused() {
+        let mut cfg = PolicyConfig::tiny().vision;
+        cfg.token_merge = 3;
+        let varmap = VarMap::new();
+        let err = VisionModel::new(
+            &cfg,
+            VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("token_merge 3"), "{err}");
     }
 
     #[test]

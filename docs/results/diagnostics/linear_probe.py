@@ -61,7 +61,7 @@ def main() -> None:
     env = gym.make(f"hamlet_sim/{task}-v0")
     words = env.unwrapped.instruction.lower().replace(",", "").replace(".", "").split()
     ids = np.array([[vocab.get(w, 0) for w in words]])
-    n_tokens = (cfg["vision"]["image_size"] // cfg["vision"]["patch_size"]) ** 2
+    n_tokens = reference.tokens_per_view(cfg["vision"])
     pixels, vision, tokens, cube = [], [], [], []
     for s in range(400):
         obs, _ = env.reset(seed=30000 + s)

@@ -156,7 +156,7 @@ def main() -> None:
     cfg = json.loads((ckpt / "config.json").read_text())
     vocab = json.loads((ckpt / "tokenizer.json").read_text())["model"]["vocab"]
     names = list(hamlet_sim.SCENE_NAMES) + [f"grip.{n}" for n in hamlet_sim.STATE_NAMES]
-    n_img = 2 * (cfg["vision"]["image_size"] // cfg["vision"]["patch_size"]) ** 2
+    n_img = 2 * reference.tokens_per_view(cfg["vision"])
     n_m = cfg["hamlet"]["moment_tokens"]
 
     def features(images: list[np.ndarray], ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
