@@ -100,3 +100,16 @@ def test_near_history_is_clamped_at_the_episode_start(probe, monkeypatch) -> Non
         assert any(np.array_equal(img, s) for s in starts)
     # one step back is not: a carrying frame is never an episode's first
     assert not any(np.array_equal(img, s) for img in past[0] for s in starts)
+
+
+def test_random_frames_flag_the_covered_cube_and_the_clear_phase_has_none(probe, monkeypatch) -> None:
+    monkeypatch.setattr(probe, "LAYOUTS", 12)
+    _, targets, _, covered = probe.frames("CoverAndStack")
+    assert covered.dtype == bool and len(covered) == len(targets) == 12
+    # stopped anywhere in the first 150 steps of ~110-step episodes, most frames are past the cover
+    assert covered.sum() >= 3
+    monkeypatch.setattr(probe, "PHASE", "clear")
+    images, targets, _, covered = probe.frames("CoverAndStack")
+    assert len(images) == 12 and not covered.any()
+    # before the first grasp the fingers are open (the state's last entry is the opening)
+    assert (targets[:, -1] > probe.OPEN).all()

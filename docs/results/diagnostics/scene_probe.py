@@ -15,6 +15,13 @@ Then the near field, what a grasp needs: for each object, the frames where the o
 within 0.1 of it (but not on it), the object's offset from the gripper, probed the same way
 on those frames only ("near" rows; "n" is how many held-out frames that leaves).
 
+In a task that covers a cube (Cover-and-Stack) the frames with a cube covered are counted, and
+the fit is repeated on the others ("u." rows): once covered the cube cannot be seen, and until
+the other cup is picked up the look-alike cups do not show which one hides it, so on those
+frames a single image cannot tell the cube's position (nor which cup is the nearest).
+``PROBE_PHASE=clear`` stops every layout before its first grasp instead (nothing held or
+covered, every object in view).
+
 ``PROBE_LAYOUTS`` and ``PROBE_TRAIN`` (environment) change the 400 layouts and the 300 fitted
 on: the ridge fit has 512 features from the moments, so 300 frames understate what is readable
 (session 11 used 2400 and 2000).
@@ -52,6 +59,12 @@ from linear_probe import load_safetensors, reference  # noqa: E402
 LAYOUTS, TRAIN = int(os.environ.get("PROBE_LAYOUTS", 400)), int(os.environ.get("PROBE_TRAIN", 300))
 NEAR_LAYOUTS, NEAR_SLOT = int(os.environ.get("PROBE_NEAR", 0)), int(os.environ.get("PROBE_NEAR_SLOT", 1))
 NEAR_GRIP = os.environ.get("PROBE_NEAR_GRIP", "open")
+#: "any" (default): each layout stopped at a random step of its first 150. "clear": stopped at a
+#: random step before the first grasp, so nothing is held or covered and every object is in
+#: plain view: what the memory's early entries can hold of the layout.
+PHASE = os.environ.get("PROBE_PHASE", "any")
+if PHASE not in ("any", "clear"):
+    sys.exit(f"PROBE_PHASE must be 'any' or 'clear', got {PHASE!r}")
 #: steps back (e.g. "16,32,48", the memory's spacing) whose moment outputs join the near set's
 #: current ones in a second fit: is what the current frame hides readable from the history?
 NEAR_HISTORY = [int(v) for v in os.environ.get("PROBE_NEAR_HISTORY", "").split(",") if v]
@@ -59,20 +72,38 @@ if NEAR_GRIP not in ("open", "closed"):
     sys.exit(f"PROBE_NEAR_GRIP must be 'open' or 'closed', got {NEAR_GRIP!r}")
 
 
-def frames(task: str) -> tuple[list[np.ndarray], np.ndarray, str]:
+def frames(task: str) -> tuple[list[np.ndarray], np.ndarray, str, np.ndarray]:
+    """The randomly stopped frames: images, targets, the instruction, and per frame whether a
+    cup covers a cube then (the cube is invisible, and until the other cup is picked up the
+    look-alike cups do not show which one hides it: a single frame cannot tell its position)."""
     env = gym.make(f"hamlet_sim/{task}-v0")
     rng = np.random.default_rng(7)
-    images, targets = [], []
+    images, targets, covered = [], [], []
     for s in range(LAYOUTS):
         obs, _ = env.reset(seed=40000 + s)
         expert = hamlet_sim.make_expert(env, seed=40000 + s)
-        for _ in range(int(rng.integers(0, 150))):
+        if PHASE == "clear":
+            # the steps before the first grasp, then one of them at random (replayed: the
+            # expert and the simulator are deterministic for a seed)
+            clear = 0
+            while env.unwrapped.world.held is None and clear < 150:
+                obs, _, terminated, truncated, _ = env.step(expert(obs))
+                clear += 1
+                if terminated or truncated:
+                    break
+            obs, _ = env.reset(seed=40000 + s)
+            expert = hamlet_sim.make_expert(env, seed=40000 + s)
+            stop = int(rng.integers(0, clear))
+        else:
+            stop = int(rng.integers(0, 150))
+        for _ in range(stop):
             obs, _, terminated, truncated, _ = env.step(expert(obs))
             if terminated or truncated:
                 break
         images.append(np.stack([obs["table"], obs["wrist"]]) / 255.0)
         targets.append(np.r_[env.unwrapped.scene_state(), obs["state"]])
-    return images, np.array(targets), env.unwrapped.instruction
+        covered.append(any(o.covers is not None for o in env.unwrapped.world.objects))
+    return images, np.array(targets), env.unwrapped.instruction, np.array(covered)
 
 
 def ridge_errors(
@@ -168,7 +199,7 @@ def main() -> None:
         return np.array(moments), np.array(pooled)
 
     for task in tasks:
-        images, targets, instruction = frames(task)
+        images, targets, instruction, covered = frames(task)
         ids = instruction_ids(instruction, vocab)
         moments, pooled = features(images, ids)
         varies = targets[:TRAIN].std(0) > 1e-3
@@ -178,6 +209,16 @@ def main() -> None:
         em, ei = ridge_mae(moments, targets, train=TRAIN), ridge_mae(pooled, targets, train=TRAIN)
         for j in np.flatnonzero(varies):
             print(f"  {names[j]:12s} {spread[j]:7.3f} {em[j]:8.3f} {ei[j]:7.3f}")
+        uncovered = ~covered
+        if covered.any() and uncovered[:TRAIN].sum() >= 20 and uncovered[TRAIN:].sum() >= 5:
+            # The same fit on the frames before any cover: what a single frame can show.
+            test = TRAIN + np.flatnonzero(uncovered[TRAIN:])
+            spread_u = np.abs(targets[test] - targets[:TRAIN][uncovered[:TRAIN]].mean(0)).mean(0)
+            em_u = ridge_mae(moments, targets, keep=uncovered, train=TRAIN)
+            ei_u = ridge_mae(pooled, targets, keep=uncovered, train=TRAIN)
+            print(f"  uncovered frames only ({covered.mean():.0%} of the frames have a covered cube; n={len(test)}):")
+            for j in np.flatnonzero(varies[: len(hamlet_sim.SCENE_NAMES)]):
+                print(f"  {'u.' + names[j]:12s} {spread_u[j]:7.3f} {em_u[j]:8.3f} {ei_u[j]:7.3f}")
         for k in range(SCENE_OBJECTS):
             offset, near = near_field(targets, k)
             n_test = int(near[TRAIN:].sum())
