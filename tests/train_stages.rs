@@ -1408,3 +1408,50 @@ fn history_stride_changes_the_window_is_saved_served_and_checked() {
         "{err}"
     );
 }
+
+#[test]
+fn a_token_merged_tower_trains_scene_and_hamlet_caches_its_tokens_and_serves() {
+    // 8-pixel patches on 32² views (16 per view) merged 2×2: the language model sees 4 tokens
+    // per view, as small_config's 16-pixel patches give it, through a wider connector.
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let mut cfg = small_config();
+    cfg.vision.patch_size = 8;
+    cfg.vision.token_merge = 2;
+    let mut init = Checkpoint::random_init(&cfg, 11).expect("random init");
+    let ds: Vec<LeRobotDataset> = data
+        .iter()
+        .map(|d| LeRobotDataset::open(d).expect("open"))
+        .collect();
+    init.stats = hamlet::data::compute_stats(&ds).expect("stats");
+    let init_dir = tmp.path().join("init-merge");
+    init.save(&init_dir).expect("save init");
+    let connector = "backbone.eagle_model.mlp1.0.weight";
+    assert_eq!(
+        init.tensors[connector].dims(),
+        [cfg.language.hidden_size, 4 * cfg.vision.hidden_size]
+    );
+
+    let scene = tmp.path().join("scene");
+    let mut a = args(&data, scene.clone(), 60, 8, 3e-3);
+    a.init = Some(init_dir.clone());
+    a.checkpoint_every = 0;
+    let report = train(Stage::Scene, &a).expect("train scene");
+    assert!(
+        report.last_loss < report.first_loss,
+        "scene loss {} → {}",
+        report.first_loss,
+        report.last_loss
+    );
+    let trained = Checkpoint::load(&scene).expect("load scene");
+    assert_eq!(trained.config.vision.token_merge, 2);
+
+    let out = tmp.path().join("hamlet");
+    let mut a = args(&data, out.clone(), 20, 8, 3e-3);
+    a.init = Some(scene);
+    a.checkpoint_every = 0;
+    let report = train(Stage::Hamlet, &a).expect("train hamlet");
+    assert_eq!(report.cached_frames, 76);
+    assert_eq!(report.memory_mode, MemoryMode::Hamlet);
+    serve_two_steps(&out, MemoryMode::Hamlet);
+}
