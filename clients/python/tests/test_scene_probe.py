@@ -55,9 +55,9 @@ def test_near_frames_are_near_the_slot_with_the_gripper_open(probe, monkeypatch)
 
     monkeypatch.setattr(probe, "NEAR_LAYOUTS", 6)
     monkeypatch.setattr(probe, "NEAR_SLOT", 1)
-    images, offsets, past = probe.near_frames("CoverAndStack")
+    images, offsets, past, grips = probe.near_frames("CoverAndStack")
     assert past == []  # no PROBE_NEAR_HISTORY
-    assert 1 <= len(images) <= 6 and offsets.shape == (len(images), 2)
+    assert 1 <= len(images) <= 6 and offsets.shape == (len(images), 2) and grips.shape == offsets.shape
     for img in images:
         assert img.shape == (2, 64, 64, 3) and 0.0 <= img.min() and img.max() <= 1.0
     dist = np.abs(offsets).max(1)
@@ -72,11 +72,15 @@ def test_near_frames_are_near_the_slot_with_the_gripper_open(probe, monkeypatch)
         world, near_cup = env.unwrapped.world, env.unwrapped.progress["nearest"]
         seen = []
         for _ in range(150):
-            seen.append(world.objects[near_cup].xy - np.asarray(obs["state"][:2], np.float64))
+            grip = np.asarray(obs["state"][:2], np.float64)
+            seen.append((world.objects[near_cup].xy - grip, grip))
             obs, _, terminated, truncated, _ = env.step(expert(obs))
             if terminated or truncated:
                 break
-        if any(np.allclose(offsets[0], o, atol=1e-5) for o in seen):
+        matches = [g for o, g in seen if np.allclose(offsets[0], o, atol=1e-5)]
+        if matches:
+            # and the gripper position returned beside it is that frame's state
+            assert any(np.allclose(grips[0], g, atol=1e-5) for g in matches)
             return
     pytest.fail("the first near-field offset matches no frame of the layouts it was drawn from")
 
@@ -88,7 +92,7 @@ def test_near_history_is_clamped_at_the_episode_start(probe, monkeypatch) -> Non
     monkeypatch.setattr(probe, "NEAR_SLOT", 0)
     monkeypatch.setattr(probe, "NEAR_GRIP", "closed")
     monkeypatch.setattr(probe, "NEAR_HISTORY", [1, 10_000])
-    images, offsets, past = probe.near_frames("CoverAndStack")
+    images, offsets, past, _ = probe.near_frames("CoverAndStack")
     assert len(images) >= 1 and [len(p) for p in past] == [len(images)] * 2
     env = hamlet_sim.make("CoverAndStack")
     starts = []

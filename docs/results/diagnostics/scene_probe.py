@@ -150,15 +150,16 @@ def near_field(targets: np.ndarray, k: int, grip: str = "open") -> tuple[np.ndar
     return offset, used & (dist < NEAR) & (dist > ON_IT) & ((g > OPEN) if grip == "open" else (g < CLOSED))
 
 
-def near_frames(task: str) -> tuple[list[np.ndarray], np.ndarray, list[list[np.ndarray]]]:
+def near_frames(task: str) -> tuple[list[np.ndarray], np.ndarray, list[list[np.ndarray]], np.ndarray]:
     """One frame per layout (of NEAR_LAYOUTS) with the gripper near slot NEAR_SLOT's object,
     drawn uniformly among an expert episode's first 150 steps that qualify; layouts where none
     does are skipped. Returns the images, the offsets (object minus gripper, x and y) and, per
     NEAR_HISTORY entry h, the images h steps earlier (clamped at the episode start, as training
-    samples are)."""
+    samples are), and the gripper's (x, y) from the state at each frame (what the policy is
+    given besides the images)."""
     env = gym.make(f"hamlet_sim/{task}-v0")
     rng = np.random.default_rng(11)
-    images, offsets = [], []
+    images, offsets, grips = [], [], []
     past: list[list[np.ndarray]] = [[] for _ in NEAR_HISTORY]
     for s in range(NEAR_LAYOUTS):
         obs, _ = env.reset(seed=60000 + s)
@@ -175,9 +176,10 @@ def near_frames(task: str) -> tuple[list[np.ndarray], np.ndarray, list[list[np.n
             t = int(rng.choice(np.flatnonzero(near)))
             images.append(seen[t])
             offsets.append(offset[t])
+            grips.append(rows[t][-4:-2])
             for back, h in zip(past, NEAR_HISTORY):
                 back.append(seen[max(0, t - h)])
-    return images, np.array(offsets), past
+    return images, np.array(offsets), past, np.array(grips).reshape(-1, 2)
 
 
 def main() -> None:
@@ -232,7 +234,7 @@ def main() -> None:
                 label = f"near{k}.d{'xy'[c]}"
                 print(f"  {label:12s} {spread_k[c]:7.3f} {em_k[c]:8.3f} {ei_k[c]:7.3f}   n={n_test}")
         if NEAR_LAYOUTS:
-            near_images, offset, past = near_frames(task)
+            near_images, offset, past, grips = near_frames(task)
             fit = int(0.8 * len(near_images))
             if fit < 20 or len(near_images) - fit < 5:
                 print(f"  nearset: only {len(near_images)} of {NEAR_LAYOUTS} layouts come near slot {NEAR_SLOT}; skipped")
@@ -251,6 +253,14 @@ def main() -> None:
                     label = f"+hist.d{'xy'[c]}"
                     print(f"  {label:12s} {spread_n[c]:7.3f} {eh[c]:8.3f} {'-':>7s}   n={len(near_images) - fit}, "
                           f"moments of now and {','.join(map(str, NEAR_HISTORY))} steps back")
+                # ... and the gripper's position from the state, as the policy has it: with the
+                # cube hidden now, the offset is then the cube's position read from the past
+                # minus a known gripper position
+                es = ridge_mae(np.concatenate([history, grips], axis=1), offset, train=fit)
+                for c in range(2):
+                    label = f"+hist+s.d{'xy'[c]}"
+                    print(f"  {label:12s} {spread_n[c]:7.3f} {es[c]:8.3f} {'-':>7s}   n={len(near_images) - fit}, "
+                          f"the same and the state's gripper x, y")
 
 
 if __name__ == "__main__":
