@@ -213,11 +213,6 @@ impl VisionModel {
         self.cfg.tokens_per_image()
     }
 
-    /// Width of the tokens that leave the tower (`token_merge² · hidden_size`).
-    pub fn output_width(&self) -> usize {
-        self.cfg.merged_width()
-    }
-
     /// `pixels` [N, 3, H, W] normalised to [-1, 1] → [N, tokens per view, r²·d_v].
     pub fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
         let mut x = self.embeddings.forward(pixels)?;

@@ -272,6 +272,25 @@ class FakeServer:
     grpc_server: grpc.Server
 
 
+@pytest.fixture(scope="session")
+def diagnostic():
+    """Loads a script of ``docs/results/diagnostics/`` as a module: ``diagnostic("scene_probe")``.
+    That directory goes on ``sys.path`` first, since the scripts import one another."""
+    import importlib.util
+
+    directory = REPO_ROOT / "docs" / "results" / "diagnostics"
+    if str(directory) not in sys.path:
+        sys.path.insert(0, str(directory))
+
+    def load(name: str):
+        spec = importlib.util.spec_from_file_location(name, directory / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load
+
+
 @pytest.fixture
 def fake_server() -> Iterator[FakeServer]:
     """An in-process fake ``PolicyService`` on a free local port."""

@@ -7,23 +7,15 @@ when a cup sits on it, and if the carry it records ends at the cover.
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import gymnasium as gym
 import pytest
 
 import hamlet_sim  # noqa: F401  (registers the environments)
 
-SCRIPT = Path(__file__).resolve().parents[3] / "docs" / "results" / "diagnostics" / "cover_occlusion.py"
-
 
 @pytest.fixture(scope="module")
-def occlusion():
-    spec = importlib.util.spec_from_file_location("cover_occlusion", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def occlusion(diagnostic):
+    return diagnostic("cover_occlusion")
 
 
 def test_the_cube_shows_in_plain_view_and_not_under_a_cup(occlusion) -> None:

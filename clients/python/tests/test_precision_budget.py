@@ -7,24 +7,15 @@ episode untouched, and if the added error really reaches the env.
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 import hamlet_sim
 from hamlet_sim.reactive import ReactiveExpert
 
-SCRIPT = Path(__file__).resolve().parents[3] / "docs" / "results" / "diagnostics" / "precision_budget.py"
-
-
 @pytest.fixture(scope="module")
-def budget():
-    spec = importlib.util.spec_from_file_location("precision_budget", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def budget(diagnostic):
+    return diagnostic("precision_budget")
 
 
 @pytest.mark.parametrize("task", hamlet_sim.TASKS)

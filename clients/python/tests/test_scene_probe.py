@@ -9,23 +9,13 @@ simulator's own positions.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-DIAGNOSTICS = Path(__file__).resolve().parents[3] / "docs" / "results" / "diagnostics"
-
 
 @pytest.fixture(scope="module")
-def probe():
-    sys.path.insert(0, str(DIAGNOSTICS))
-    spec = importlib.util.spec_from_file_location("scene_probe", DIAGNOSTICS / "scene_probe.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def probe(diagnostic):
+    return diagnostic("scene_probe")
 
 
 def test_ridge_reads_a_linear_target_and_not_noise(probe) -> None:
