@@ -519,61 +519,15 @@ pub fn run(stage: Stage, args: TrainArgs) -> anyhow::Result<()> {
 /// The trainer behind [`run`], for callers that want the report.
 pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> {
     if let Some(n) = args.threads {
-        // candle's matmuls read RAYON_NUM_THREADS on every call; its element-wise pool reads
-        // CANDLE_NUM_THREADS once, at its first use — both before any computation here.
-        let n = n.max(1).to_string();
-        std::env::set_var("RAYON_NUM_THREADS", &n);
-        std::env::set_var("CANDLE_NUM_THREADS", &n);
+        set_thread_count(n);
     }
     let out = &args.out;
-    let saved = out.join(TRAINER_STATE_FILE);
-    let resuming = args.resume && saved.exists();
-    if args.resume && !resuming {
-        tracing::info!(
-            "--resume: no {} in {}; starting a new run",
-            TRAINER_STATE_FILE,
-            out.display()
-        );
-    }
-    if !args.resume && saved.exists() {
-        return Err(TrainError::State {
-            path: saved,
-            message: "the output directory already holds a training run: pass --resume to continue it or choose another --out".into(),
-        });
-    }
-
-    let datasets: Vec<LeRobotDataset> = args
-        .data
-        .iter()
-        .map(LeRobotDataset::open)
-        .collect::<Result<_, _>>()?;
-    let (state, mut ckpt) = if resuming {
-        let state = TrainerState::load(out)?;
-        check_resume(stage, args, &state.run, &saved)?;
-        // Other --data only warns (check_resume), but the saved counts must still fit it.
-        let counts = state.run.data_repeat.len();
-        if counts != 0 && counts != args.data.len() {
-            return Err(TrainError::State {
-                path: saved,
-                message: format!(
-                    "the run was started with --data-repeat for {counts} --data directories \
-                     and is resumed with {}: resume with the run's datasets",
-                    args.data.len()
-                ),
-            });
-        }
-        (state, Checkpoint::load(out)?)
-    } else {
-        let (run, ckpt) = fresh_run(stage, args, &datasets)?;
-        (
-            TrainerState {
-                run,
-                step: 0,
-                log: Vec::new(),
-            },
-            ckpt,
-        )
-    };
+    let OpenedRun {
+        datasets,
+        state,
+        mut ckpt,
+        resuming,
+    } = open_run(stage, args)?;
     let run = state.run.clone();
 
     let tokenizer_file = args
@@ -601,17 +555,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         &tokenizer_file,
     )?;
 
-    // A prefix that names no tensor is a typo, not a no-op.
-    if let Some(p) = run
-        .freeze
-        .iter()
-        .find(|p| !ckpt.tensors.keys().any(|n| n.starts_with(p.as_str())))
-    {
-        return Err(TrainError::Invalid(format!(
-            "--freeze {p:?} matches no tensor of the checkpoint (names start with e.g. \
-             `backbone.`, `backbone.eagle_model.vision_model.`, `action_head.`)"
-        )));
-    }
+    check_freeze_prefixes(&run.freeze, &ckpt)?;
     let params = Params::new(&ckpt.tensors, |name| {
         is_trainable(stage, name) && !run.freeze.iter().any(|p| name.starts_with(p.as_str()))
     })?;
@@ -633,22 +577,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         }
     }
     let schedule = LrSchedule::new(run.lr, run.warmup_ratio, run.total_steps);
-    let pool = repeated_pool(
-        match stage {
-            Stage::Tcl => data.tcl_anchors(),
-            _ => data.frames(),
-        },
-        &run.data_repeat,
-    );
-    if pool.is_empty() {
-        return Err(TrainError::Invalid(match stage {
-            Stage::Tcl => format!(
-                "no TCL anchors: every episode is shorter than {} frames + 1",
-                data.config().negative_min_gap
-            ),
-            _ => "the datasets hold no frames".into(),
-        }));
-    }
+    let pool = training_pool(stage, &data, &run.data_repeat)?;
     let mut batcher = Batcher {
         pool,
         batch: run.batch,
@@ -758,6 +687,124 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     };
     tracing::debug!("{}", report.summary());
     Ok(report)
+}
+
+/// candle's matmuls read RAYON_NUM_THREADS on every call; its element-wise pool reads
+/// CANDLE_NUM_THREADS once, at its first use — so both are set before any computation.
+fn set_thread_count(n: usize) {
+    let n = n.max(1).to_string();
+    std::env::set_var("RAYON_NUM_THREADS", &n);
+    std::env::set_var("CANDLE_NUM_THREADS", &n);
+}
+
+/// Where a run starts: its datasets, state and checkpoint, either saved in `--out`
+/// (`--resume`) or new.
+struct OpenedRun {
+    datasets: Vec<LeRobotDataset>,
+    state: TrainerState,
+    ckpt: Checkpoint,
+    resuming: bool,
+}
+
+/// Resumes the run saved in `--out` (checked against the arguments) or starts a new one; an
+/// `--out` that holds a run is never overwritten without `--resume`.
+fn open_run(stage: Stage, args: &TrainArgs) -> Result<OpenedRun, TrainError> {
+    let out = &args.out;
+    let saved = out.join(TRAINER_STATE_FILE);
+    let resuming = args.resume && saved.exists();
+    if args.resume && !resuming {
+        tracing::info!(
+            "--resume: no {} in {}; starting a new run",
+            TRAINER_STATE_FILE,
+            out.display()
+        );
+    }
+    if !args.resume && saved.exists() {
+        return Err(TrainError::State {
+            path: saved,
+            message: "the output directory already holds a training run: pass --resume to continue it or choose another --out".into(),
+        });
+    }
+    // Opened after the checks above: reading the datasets is the slow part of starting.
+    let datasets: Vec<LeRobotDataset> = args
+        .data
+        .iter()
+        .map(LeRobotDataset::open)
+        .collect::<Result<_, _>>()?;
+    if !resuming {
+        let (run, ckpt) = fresh_run(stage, args, &datasets)?;
+        let state = TrainerState {
+            run,
+            step: 0,
+            log: Vec::new(),
+        };
+        return Ok(OpenedRun {
+            datasets,
+            state,
+            ckpt,
+            resuming,
+        });
+    }
+    let state = TrainerState::load(out)?;
+    check_resume(stage, args, &state.run, &saved)?;
+    // Other --data only warns (check_resume), but the saved counts must still fit it.
+    let counts = state.run.data_repeat.len();
+    if counts != 0 && counts != args.data.len() {
+        return Err(TrainError::State {
+            path: saved,
+            message: format!(
+                "the run was started with --data-repeat for {counts} --data directories \
+                 and is resumed with {}: resume with the run's datasets",
+                args.data.len()
+            ),
+        });
+    }
+    Ok(OpenedRun {
+        datasets,
+        state,
+        ckpt: Checkpoint::load(out)?,
+        resuming,
+    })
+}
+
+/// A `--freeze` prefix that names no tensor is a typo, not a no-op.
+fn check_freeze_prefixes(freeze: &[String], ckpt: &Checkpoint) -> Result<(), TrainError> {
+    match freeze
+        .iter()
+        .find(|p| !ckpt.tensors.keys().any(|n| n.starts_with(p.as_str())))
+    {
+        Some(p) => Err(TrainError::Invalid(format!(
+            "--freeze {p:?} matches no tensor of the checkpoint (names start with e.g. \
+             `backbone.`, `backbone.eagle_model.vision_model.`, `action_head.`)"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// What one pass of the run draws from: every frame (TCL: every anchor), each dataset's
+/// repeated by its `--data-repeat` count.
+fn training_pool(
+    stage: Stage,
+    data: &MultiDataset,
+    repeat: &[u32],
+) -> Result<Vec<FrameRef>, TrainError> {
+    let pool = repeated_pool(
+        match stage {
+            Stage::Tcl => data.tcl_anchors(),
+            _ => data.frames(),
+        },
+        repeat,
+    );
+    if pool.is_empty() {
+        return Err(TrainError::Invalid(match stage {
+            Stage::Tcl => format!(
+                "no TCL anchors: every episode is shorter than {} frames + 1",
+                data.config().negative_min_gap
+            ),
+            _ => "the datasets hold no frames".into(),
+        }));
+    }
+    Ok(pool)
 }
 
 /// `--feature-cache DIR`: the on-disk store of the frozen backbone's outputs, for the stages that
