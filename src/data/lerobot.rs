@@ -521,6 +521,8 @@ struct Layout<'a> {
     tasks: &'a BTreeMap<usize, String>,
 }
 
+/// Reads and checks one episode's parquet file: every column's presence and type first (so
+/// the message is about the column, not its first row), then the rows, batch by batch.
 fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Episode, DataError> {
     let f = File::open(file).map_err(|cause| {
         if cause.kind() == std::io::ErrorKind::NotFound {
@@ -540,12 +542,61 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
             path: file.into(),
             cause,
         })?;
-    let schema = builder.schema().clone();
-    let col_err = |column: &str, problem: String| DataError::Column {
+    check_schema(builder.schema(), file, layout)?;
+    let reader = builder.build().map_err(|cause| DataError::Parquet {
+        path: file.into(),
+        cause,
+    })?;
+    let n_cams = layout.cameras.len();
+    let mut ep = Episode {
+        episode_index: listed.episode_index,
+        file: file.into(),
+        tasks: listed.tasks.clone(),
+        len: 0,
+        state_dim: layout.state_dim,
+        action_dim: layout.action_dim,
+        env_state_dim: layout.env_state_dim,
+        states: Vec::with_capacity(listed.length * layout.state_dim),
+        actions: Vec::with_capacity(listed.length * layout.action_dim),
+        env_states: Vec::with_capacity(listed.length * layout.env_state_dim),
+        timestamps: Vec::with_capacity(listed.length),
+        task_indices: Vec::with_capacity(listed.length),
+        images: vec![Vec::with_capacity(listed.length); n_cams],
+    };
+    for batch in reader {
+        let batch = batch.map_err(|cause| DataError::Arrow {
+            path: file.into(),
+            cause,
+        })?;
+        append_batch(&mut ep, &batch, file, listed, layout)?;
+    }
+    if ep.len != listed.length {
+        return Err(DataError::Incompatible {
+            path: file.into(),
+            problem: format!(
+                "has {} rows, but meta/episodes.jsonl gives episode {} length {}",
+                ep.len, listed.episode_index, listed.length
+            ),
+        });
+    }
+    Ok(ep)
+}
+
+fn column_error(file: &Path, column: &str, problem: String) -> DataError {
+    DataError::Column {
         path: file.into(),
         column: column.into(),
         problem,
-    };
+    }
+}
+
+/// The columns `layout` needs, each present with the type the reader decodes.
+fn check_schema(
+    schema: &arrow_schema::Schema,
+    file: &Path,
+    layout: &Layout,
+) -> Result<(), DataError> {
+    let col_err = |column: &str, problem: String| column_error(file, column, problem);
     let present = || {
         schema
             .fields()
@@ -560,8 +611,6 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
             .map(|f| f.data_type().clone())
             .map_err(|_| col_err(column, format!("missing (columns present: {})", present())))
     };
-    // Check every column's presence and type before reading rows, so the message is about the
-    // column, not its first row.
     for c in layout.cameras {
         let column = format!("{IMAGE_PREFIX}{}", c.name);
         let t = field_type(&column)?;
@@ -596,137 +645,116 @@ fn read_episode(file: &Path, listed: &EpisodeJson, layout: &Layout) -> Result<Ep
             return Err(col_err(column, format!("expected int64, found {t}")));
         }
     }
+    Ok(())
+}
 
-    let reader = builder.build().map_err(|cause| DataError::Parquet {
+/// Appends one record batch's rows to `ep`, checking every cell: frames in order from 0, the
+/// file's own episode index, known task indices, decodable images of the camera's size.
+fn append_batch(
+    ep: &mut Episode,
+    batch: &arrow_array::RecordBatch,
+    file: &Path,
+    listed: &EpisodeJson,
+    layout: &Layout,
+) -> Result<(), DataError> {
+    let row0 = ep.len;
+    let cell = |row: usize, column: &str, problem: String| DataError::Cell {
         path: file.into(),
-        cause,
-    })?;
-    let n_cams = layout.cameras.len();
-    let mut ep = Episode {
-        episode_index: listed.episode_index,
-        file: file.into(),
-        tasks: listed.tasks.clone(),
-        len: 0,
-        state_dim: layout.state_dim,
-        action_dim: layout.action_dim,
-        env_state_dim: layout.env_state_dim,
-        states: Vec::with_capacity(listed.length * layout.state_dim),
-        actions: Vec::with_capacity(listed.length * layout.action_dim),
-        env_states: Vec::with_capacity(listed.length * layout.env_state_dim),
-        timestamps: Vec::with_capacity(listed.length),
-        task_indices: Vec::with_capacity(listed.length),
-        images: vec![Vec::with_capacity(listed.length); n_cams],
+        row: row0 + row,
+        column: column.into(),
+        problem,
     };
-    for batch in reader {
-        let batch = batch.map_err(|cause| DataError::Arrow {
-            path: file.into(),
-            cause,
-        })?;
-        let row0 = ep.len;
-        let cell = |row: usize, column: &str, problem: String| DataError::Cell {
-            path: file.into(),
-            row: row0 + row,
-            column: column.into(),
-            problem,
-        };
-        let column = |name: &str| -> Result<&ArrayRef, DataError> {
-            batch
-                .column_by_name(name)
-                .ok_or_else(|| col_err(name, "missing from a record batch".into()))
-        };
-        append_floats(column(STATE)?, layout.state_dim, &mut ep.states, |r, p| {
-            cell(r, STATE, p)
-        })?;
+    let column = |name: &str| -> Result<&ArrayRef, DataError> {
+        batch
+            .column_by_name(name)
+            .ok_or_else(|| column_error(file, name, "missing from a record batch".into()))
+    };
+    append_floats(column(STATE)?, layout.state_dim, &mut ep.states, |r, p| {
+        cell(r, STATE, p)
+    })?;
+    append_floats(
+        column(ACTION)?,
+        layout.action_dim,
+        &mut ep.actions,
+        |r, p| cell(r, ACTION, p),
+    )?;
+    if layout.env_state_dim > 0 {
         append_floats(
-            column(ACTION)?,
-            layout.action_dim,
-            &mut ep.actions,
-            |r, p| cell(r, ACTION, p),
+            column(ENV_STATE)?,
+            layout.env_state_dim,
+            &mut ep.env_states,
+            |r, p| cell(r, ENV_STATE, p),
         )?;
-        if layout.env_state_dim > 0 {
-            append_floats(
-                column(ENV_STATE)?,
-                layout.env_state_dim,
-                &mut ep.env_states,
-                |r, p| cell(r, ENV_STATE, p),
-            )?;
+    }
+    let ts = column(TIMESTAMP)?;
+    for r in 0..batch.num_rows() {
+        ep.timestamps
+            .push(scalar_f64(ts, r).ok_or_else(|| cell(r, TIMESTAMP, "null".into()))? as f32);
+    }
+    let frame_index = column(FRAME_INDEX)?;
+    let episode_index = column(EPISODE_INDEX)?;
+    let task_index = column(TASK_INDEX)?;
+    for r in 0..batch.num_rows() {
+        let fi = scalar_i64(frame_index, r).ok_or_else(|| cell(r, FRAME_INDEX, "null".into()))?;
+        if fi != (row0 + r) as i64 {
+            return Err(cell(
+                r,
+                FRAME_INDEX,
+                format!(
+                    "expected {} (frames must be stored in order, from 0), found {fi}",
+                    row0 + r
+                ),
+            ));
         }
-        let ts = column(TIMESTAMP)?;
+        let ei =
+            scalar_i64(episode_index, r).ok_or_else(|| cell(r, EPISODE_INDEX, "null".into()))?;
+        if ei != listed.episode_index as i64 {
+            return Err(cell(
+                r,
+                EPISODE_INDEX,
+                format!(
+                    "expected {} (the episode this file belongs to), found {ei}",
+                    listed.episode_index
+                ),
+            ));
+        }
+        let ti = scalar_i64(task_index, r).ok_or_else(|| cell(r, TASK_INDEX, "null".into()))?;
+        let known = usize::try_from(ti)
+            .ok()
+            .filter(|t| layout.tasks.contains_key(t));
+        let Some(ti) = known else {
+            let have: BTreeSet<_> = layout.tasks.keys().collect();
+            return Err(cell(
+                r,
+                TASK_INDEX,
+                format!("task_index {ti} is not in meta/tasks.jsonl (which has {have:?})"),
+            ));
+        };
+        ep.task_indices.push(ti);
+    }
+    for (ci, cam) in layout.cameras.iter().enumerate() {
+        let name = format!("{IMAGE_PREFIX}{}", cam.name);
+        let bytes = image_bytes(column(&name)?).ok_or_else(|| {
+            column_error(
+                file,
+                &name,
+                "expected struct<bytes: binary, path: string>".into(),
+            )
+        })?;
         for r in 0..batch.num_rows() {
-            ep.timestamps
-                .push(scalar_f64(ts, r).ok_or_else(|| cell(r, TIMESTAMP, "null".into()))? as f32);
-        }
-        let frame_index = column(FRAME_INDEX)?;
-        let episode_index = column(EPISODE_INDEX)?;
-        let task_index = column(TASK_INDEX)?;
-        for r in 0..batch.num_rows() {
-            let fi =
-                scalar_i64(frame_index, r).ok_or_else(|| cell(r, FRAME_INDEX, "null".into()))?;
-            if fi != (row0 + r) as i64 {
-                return Err(cell(
+            let png = bytes(r).ok_or_else(|| {
+                cell(
                     r,
-                    FRAME_INDEX,
-                    format!(
-                        "expected {} (frames must be stored in order, from 0), found {fi}",
-                        row0 + r
-                    ),
-                ));
-            }
-            let ei = scalar_i64(episode_index, r)
-                .ok_or_else(|| cell(r, EPISODE_INDEX, "null".into()))?;
-            if ei != listed.episode_index as i64 {
-                return Err(cell(
-                    r,
-                    EPISODE_INDEX,
-                    format!(
-                        "expected {} (the episode this file belongs to), found {ei}",
-                        listed.episode_index
-                    ),
-                ));
-            }
-            let ti = scalar_i64(task_index, r).ok_or_else(|| cell(r, TASK_INDEX, "null".into()))?;
-            let known = usize::try_from(ti)
-                .ok()
-                .filter(|t| layout.tasks.contains_key(t));
-            let Some(ti) = known else {
-                let have: BTreeSet<_> = layout.tasks.keys().collect();
-                return Err(cell(
-                    r,
-                    TASK_INDEX,
-                    format!("task_index {ti} is not in meta/tasks.jsonl (which has {have:?})"),
-                ));
-            };
-            ep.task_indices.push(ti);
-        }
-        for (ci, cam) in layout.cameras.iter().enumerate() {
-            let name = format!("{IMAGE_PREFIX}{}", cam.name);
-            let bytes = image_bytes(column(&name)?).ok_or_else(|| {
-                col_err(&name, "expected struct<bytes: binary, path: string>".into())
+                    &name,
+                    "no image bytes (path-only images are not supported)".into(),
+                )
             })?;
-            for r in 0..batch.num_rows() {
-                let png = bytes(r).ok_or_else(|| {
-                    cell(
-                        r,
-                        &name,
-                        "no image bytes (path-only images are not supported)".into(),
-                    )
-                })?;
-                decode_png(png, cam).map_err(|p| cell(r, &name, p))?;
-                ep.images[ci].push(Arc::from(png));
-            }
+            decode_png(png, cam).map_err(|p| cell(r, &name, p))?;
+            ep.images[ci].push(Arc::from(png));
         }
-        ep.len += batch.num_rows();
     }
-    if ep.len != listed.length {
-        return Err(DataError::Incompatible {
-            path: file.into(),
-            problem: format!(
-                "has {} rows, but meta/episodes.jsonl gives episode {} length {}",
-                ep.len, listed.episode_index, listed.length
-            ),
-        });
-    }
-    Ok(ep)
+    ep.len += batch.num_rows();
+    Ok(())
 }
 
 fn is_float_list(t: &DataType) -> bool {
