@@ -312,113 +312,19 @@ impl StageModel {
                 head,
                 features,
                 probe,
-            } => {
-                // With a weight, the probe and its targets come together (fill_missing_tensors
-                // makes the one where prepare makes the other). Without one, a probe the
-                // checkpoint carries is not read (a kept step-NNNNNN copy of a probed run
-                // evaluated without its trainer_state.json).
-                let probed = match (probe.as_ref(), inputs.scene.as_ref()) {
-                    _ if inputs.memory_probe == 0.0 => None,
-                    (Some(p), Some(t)) => Some((p, t)),
-                    _ => {
-                        return Err(TrainError::Invalid(
-                            "--memory-probe needs both the memory_probe tensors and the scene \
-                             targets"
-                                .into(),
-                        ))
-                    }
-                };
-                let (mut probe_sse, mut flow_sum) = (0.0, 0.0);
-                let batch = data.batch_without_images(frames)?;
-                let flow = FlowTargets::new(inputs, &batch.samples, step)?;
-                let needed: Vec<FrameRef> = batch
-                    .samples
-                    .iter()
-                    .flat_map(|s| s.frames.iter().copied())
-                    .collect();
-                let feats = cached_features(features, backbone, inputs, data, &needed)?;
-                let by_frame: HashMap<FrameRef, FrameFeatures> =
-                    needed.into_iter().zip(feats).collect();
-                let n_m = inputs.cfg.hamlet.moment_tokens;
-                let loss = weighted_groups(inputs, &batch.samples, |idx| {
-                    let mut prefixes = Vec::with_capacity(idx.len());
-                    let mut windows = Vec::with_capacity(idx.len());
-                    for &i in idx {
-                        let s = &batch.samples[i];
-                        let rows: Vec<&FrameFeatures> =
-                            s.frames.iter().map(|f| &by_frame[f]).collect();
-                        let target = rows
-                            .last()
-                            .ok_or_else(|| TrainError::Invalid("a sample without frames".into()))?;
-                        prefixes.push(target.prefix.clone());
-                        windows.push(Tensor::cat(
-                            &rows.iter().map(|r| &r.moments).collect::<Vec<_>>(),
-                            0,
-                        )?);
-                    }
-                    // Widened back from --cache-dtype to the dtype the trained part runs in.
-                    let compute = backbone.dtype();
-                    let windows = Tensor::stack(&windows, 0)?.to_dtype(compute)?;
-                    let mixed = memory.forward(&windows, n_m)?;
-                    let current = MemoryModule::current_step(&mixed, n_m)?;
-                    let prefixes = Tensor::stack(&prefixes, 0)?.to_dtype(compute)?;
-                    let conditioning = Tensor::cat(&[&prefixes, &current], 1)?;
-                    let flow_loss = flow.loss(head, &conditioning, idx)?;
-                    let Some((probe, targets)) = probed else {
-                        return Ok(flow_loss);
-                    };
-                    let at: Vec<FrameRef> = idx.iter().map(|&i| batch.samples[i].at).collect();
-                    let (err, sse) = probe.errors(&current, targets, data, &at)?;
-                    probe_sse += sse;
-                    flow_sum += flow_loss.to_scalar::<f32>()? as f64 * idx.len() as f64;
-                    Ok((flow_loss + (err.mean_all()? * inputs.memory_probe)?)?)
-                })?;
-                let metrics = match probed {
-                    Some((_, targets)) => {
-                        let values = (batch.samples.len() * targets.dim()) as f64;
-                        vec![
-                            // The flow-matching part alone, comparable with unprobed runs' loss.
-                            ("flow_loss", flow_sum / batch.samples.len() as f64),
-                            ("memory_probe_rmse", (probe_sse / values).sqrt()),
-                        ]
-                    }
-                    None => Vec::new(),
-                };
-                Ok(StepLoss { loss, metrics })
-            }
+            } => hamlet_loss(
+                backbone,
+                memory,
+                head,
+                features,
+                probe.as_ref(),
+                inputs,
+                data,
+                frames,
+                step,
+            ),
             StageModel::Scene { backbone, probe } => {
-                let targets = inputs.scene.as_ref().ok_or_else(|| {
-                    TrainError::Invalid("the scene stage was started without its targets".into())
-                })?;
-                let batch = data.batch(frames)?;
-                let size = inputs.cfg.vision.image_size;
-                let views = inputs.cfg.embodiment.cameras.len();
-                let (mut moments_sse, mut images_sse) = (0.0, 0.0);
-                let loss = weighted_groups(inputs, &batch.samples, |idx| {
-                    let images = images_tensor(
-                        idx.iter()
-                            .map(|&i| batch.samples[i].images.iter().last().into_iter().flatten()),
-                        size,
-                    )?;
-                    let tokens = tokens_tensor(
-                        inputs,
-                        idx.iter().map(|&i| batch.samples[i].instruction.as_str()),
-                    )?;
-                    let feats = backbone.forward(&images, &tokens, true)?;
-                    let at: Vec<FrameRef> = idx.iter().map(|&i| batch.samples[i].at).collect();
-                    let g = scene::group_loss(probe, backbone, &feats, views, targets, data, &at)?;
-                    moments_sse += g.moments_sse;
-                    images_sse += g.images_sse;
-                    Ok(g.loss)
-                })?;
-                let values = (batch.samples.len() * targets.dim()) as f64;
-                Ok(StepLoss {
-                    loss,
-                    metrics: vec![
-                        ("moments_rmse", (moments_sse / values).sqrt()),
-                        ("images_rmse", (images_sse / values).sqrt()),
-                    ],
-                })
+                scene_loss(backbone, probe, inputs, data, frames)
             }
             StageModel::Tcl {
                 backbone,
@@ -714,6 +620,135 @@ fn instruction(data: &MultiDataset, f: FrameRef) -> Result<String, TrainError> {
         )));
     }
     Ok(d.instruction(f.episode, f.frame).to_string())
+}
+
+/// Stage 2: the cached per-frame features of each sample's window through the memory module,
+/// the current step's mixed moments beside the target frame's prefix into the action head;
+/// plus `--memory-probe`'s read-out of the scene from those moments, where the run trains one.
+#[allow(clippy::too_many_arguments)]
+fn hamlet_loss(
+    backbone: &Backbone,
+    memory: &MemoryModule,
+    head: &ActionHead,
+    features: &mut FrameCache<FrameFeatures>,
+    probe: Option<&MemoryProbe>,
+    inputs: &StageInputs,
+    data: &MultiDataset,
+    frames: &[FrameRef],
+    step: u64,
+) -> Result<StepLoss, TrainError> {
+    // With a weight, the probe and its targets come together (fill_missing_tensors
+    // makes the one where prepare makes the other). Without one, a probe the
+    // checkpoint carries is not read (a kept step-NNNNNN copy of a probed run
+    // evaluated without its trainer_state.json).
+    let probed = match (probe, inputs.scene.as_ref()) {
+        _ if inputs.memory_probe == 0.0 => None,
+        (Some(p), Some(t)) => Some((p, t)),
+        _ => {
+            return Err(TrainError::Invalid(
+                "--memory-probe needs both the memory_probe tensors and the scene \
+                 targets"
+                    .into(),
+            ))
+        }
+    };
+    let (mut probe_sse, mut flow_sum) = (0.0, 0.0);
+    let batch = data.batch_without_images(frames)?;
+    let flow = FlowTargets::new(inputs, &batch.samples, step)?;
+    let needed: Vec<FrameRef> = batch
+        .samples
+        .iter()
+        .flat_map(|s| s.frames.iter().copied())
+        .collect();
+    let feats = cached_features(features, backbone, inputs, data, &needed)?;
+    let by_frame: HashMap<FrameRef, FrameFeatures> = needed.into_iter().zip(feats).collect();
+    let n_m = inputs.cfg.hamlet.moment_tokens;
+    let loss = weighted_groups(inputs, &batch.samples, |idx| {
+        let mut prefixes = Vec::with_capacity(idx.len());
+        let mut windows = Vec::with_capacity(idx.len());
+        for &i in idx {
+            let s = &batch.samples[i];
+            let rows: Vec<&FrameFeatures> = s.frames.iter().map(|f| &by_frame[f]).collect();
+            let target = rows
+                .last()
+                .ok_or_else(|| TrainError::Invalid("a sample without frames".into()))?;
+            prefixes.push(target.prefix.clone());
+            windows.push(Tensor::cat(
+                &rows.iter().map(|r| &r.moments).collect::<Vec<_>>(),
+                0,
+            )?);
+        }
+        // Widened back from --cache-dtype to the dtype the trained part runs in.
+        let compute = backbone.dtype();
+        let windows = Tensor::stack(&windows, 0)?.to_dtype(compute)?;
+        let mixed = memory.forward(&windows, n_m)?;
+        let current = MemoryModule::current_step(&mixed, n_m)?;
+        let prefixes = Tensor::stack(&prefixes, 0)?.to_dtype(compute)?;
+        let conditioning = Tensor::cat(&[&prefixes, &current], 1)?;
+        let flow_loss = flow.loss(head, &conditioning, idx)?;
+        let Some((probe, targets)) = probed else {
+            return Ok(flow_loss);
+        };
+        let at: Vec<FrameRef> = idx.iter().map(|&i| batch.samples[i].at).collect();
+        let (err, sse) = probe.errors(&current, targets, data, &at)?;
+        probe_sse += sse;
+        flow_sum += flow_loss.to_scalar::<f32>()? as f64 * idx.len() as f64;
+        Ok((flow_loss + (err.mean_all()? * inputs.memory_probe)?)?)
+    })?;
+    let metrics = match probed {
+        Some((_, targets)) => {
+            let values = (batch.samples.len() * targets.dim()) as f64;
+            vec![
+                // The flow-matching part alone, comparable with unprobed runs' loss.
+                ("flow_loss", flow_sum / batch.samples.len() as f64),
+                ("memory_probe_rmse", (probe_sse / values).sqrt()),
+            ]
+        }
+        None => Vec::new(),
+    };
+    Ok(StepLoss { loss, metrics })
+}
+
+/// Vision pretraining: the backbone's outputs regress the scene vector through the two probes.
+fn scene_loss(
+    backbone: &Backbone,
+    probe: &SceneProbe,
+    inputs: &StageInputs,
+    data: &MultiDataset,
+    frames: &[FrameRef],
+) -> Result<StepLoss, TrainError> {
+    let targets = inputs.scene.as_ref().ok_or_else(|| {
+        TrainError::Invalid("the scene stage was started without its targets".into())
+    })?;
+    let batch = data.batch(frames)?;
+    let size = inputs.cfg.vision.image_size;
+    let views = inputs.cfg.embodiment.cameras.len();
+    let (mut moments_sse, mut images_sse) = (0.0, 0.0);
+    let loss = weighted_groups(inputs, &batch.samples, |idx| {
+        let images = images_tensor(
+            idx.iter()
+                .map(|&i| batch.samples[i].images.iter().last().into_iter().flatten()),
+            size,
+        )?;
+        let tokens = tokens_tensor(
+            inputs,
+            idx.iter().map(|&i| batch.samples[i].instruction.as_str()),
+        )?;
+        let feats = backbone.forward(&images, &tokens, true)?;
+        let at: Vec<FrameRef> = idx.iter().map(|&i| batch.samples[i].at).collect();
+        let g = scene::group_loss(probe, backbone, &feats, views, targets, data, &at)?;
+        moments_sse += g.moments_sse;
+        images_sse += g.images_sse;
+        Ok(g.loss)
+    })?;
+    let values = (batch.samples.len() * targets.dim()) as f64;
+    Ok(StepLoss {
+        loss,
+        metrics: vec![
+            ("moments_rmse", (moments_sse / values).sqrt()),
+            ("images_rmse", (images_sse / values).sqrt()),
+        ],
+    })
 }
 
 /// Stage 1: anchor, augmented positive and hard negative through the frozen backbone with the
