@@ -167,6 +167,180 @@ pub struct LeRobotDataset {
     episodes: Vec<Episode>,
 }
 
+/// A field of a `meta/` file that is missing or wrong, with what was expected.
+fn meta_error(path: &Path, field: &str, problem: String) -> DataError {
+    DataError::Meta {
+        path: path.into(),
+        field: field.into(),
+        problem,
+    }
+}
+
+/// `meta/info.json`'s header: the codebase version this reader knows, a usable fps and chunk
+/// size, and no video feature (checked before the cameras: a video dataset's parquet files hold
+/// no image bytes, and that is the one thing its owner needs to hear).
+fn check_info(info: &InfoJson, info_path: &Path) -> Result<(), DataError> {
+    let meta = |field: &str, problem: String| meta_error(info_path, field, problem);
+    if info.codebase_version != CODEBASE_VERSION {
+        return Err(meta(
+            "codebase_version",
+            format!(
+                "expected {CODEBASE_VERSION:?}, found {:?}",
+                info.codebase_version
+            ),
+        ));
+    }
+    if !(info.fps.is_finite() && info.fps > 0.0) {
+        return Err(meta(
+            "fps",
+            format!("expected a positive number, found {}", info.fps),
+        ));
+    }
+    if info.chunks_size == 0 {
+        return Err(meta("chunks_size", "expected at least 1, found 0".into()));
+    }
+    for (name, f) in &info.features {
+        if f.dtype == "video" {
+            return Err(DataError::VideoUnsupported {
+                path: info_path.into(),
+                feature: name.clone(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The `observation.images.<camera>` features, each an RGB image of a stated size.
+fn cameras_of(info: &InfoJson, info_path: &Path) -> Result<Vec<CameraInfo>, DataError> {
+    let meta = |field: &str, problem: String| meta_error(info_path, field, problem);
+    let mut cameras = Vec::new();
+    for (name, f) in &info.features {
+        let Some(camera) = name.strip_prefix(IMAGE_PREFIX) else {
+            continue;
+        };
+        let field = format!("features.{name}");
+        if f.dtype != "image" {
+            return Err(meta(
+                &field,
+                format!("expected dtype \"image\", found {:?}", f.dtype),
+            ));
+        }
+        let (h, w, c) = image_shape(f).ok_or_else(|| {
+            meta(
+                &field,
+                format!("expected shape [height, width, 3], found {:?}", f.shape),
+            )
+        })?;
+        if c != 3 {
+            return Err(meta(
+                &field,
+                format!("expected 3 channels (RGB), found {c}"),
+            ));
+        }
+        cameras.push(CameraInfo {
+            name: camera.to_string(),
+            height: h,
+            width: w,
+        });
+    }
+    if cameras.is_empty() {
+        return Err(meta(
+            "features",
+            format!("no {IMAGE_PREFIX}<camera> feature"),
+        ));
+    }
+    Ok(cameras)
+}
+
+/// The lengths of the state and action vectors, and of the environment state (0 without one).
+fn vector_dims(info: &InfoJson, info_path: &Path) -> Result<(usize, usize, usize), DataError> {
+    let meta = |field: &str, problem: String| meta_error(info_path, field, problem);
+    let vector_dim = |key: &str| -> Result<usize, DataError> {
+        let field = format!("features.{key}");
+        let f = info
+            .features
+            .get(key)
+            .ok_or_else(|| meta("features", format!("missing feature {key:?}")))?;
+        if f.dtype != "float32" && f.dtype != "float64" {
+            return Err(meta(
+                &field,
+                format!("expected dtype \"float32\", found {:?}", f.dtype),
+            ));
+        }
+        match f.shape.as_slice() {
+            [n] if *n > 0 => Ok(*n),
+            other => Err(meta(
+                &field,
+                format!("expected shape [n] with n ≥ 1, found {other:?}"),
+            )),
+        }
+    };
+    let state_dim = vector_dim(STATE)?;
+    let action_dim = vector_dim(ACTION)?;
+    let env_state_dim = if info.features.contains_key(ENV_STATE) {
+        vector_dim(ENV_STATE)?
+    } else {
+        0
+    };
+    Ok((state_dim, action_dim, env_state_dim))
+}
+
+/// `meta/tasks.jsonl`: task index → instruction, each index once.
+fn read_tasks(tasks_path: &Path) -> Result<BTreeMap<usize, String>, DataError> {
+    let mut tasks = BTreeMap::new();
+    for (line, t) in read_jsonl::<TaskJson>(&tasks_path)? {
+        if tasks.insert(t.task_index, t.task).is_some() {
+            return Err(DataError::Meta {
+                path: tasks_path.into(),
+                field: format!("line {line}: task_index"),
+                problem: format!("task_index {} listed twice", t.task_index),
+            });
+        }
+    }
+    Ok(tasks)
+}
+
+/// `meta/episodes.jsonl`, sorted by episode index, each once, agreeing with info.json's totals.
+fn read_episode_list(
+    episodes_path: &Path,
+    info: &InfoJson,
+    info_path: &Path,
+) -> Result<Vec<(usize, EpisodeJson)>, DataError> {
+    let meta = |field: &str, problem: String| meta_error(info_path, field, problem);
+    let mut listed = read_jsonl::<EpisodeJson>(&episodes_path)?;
+    listed.sort_by_key(|(_, e)| e.episode_index);
+    for pair in listed.windows(2) {
+        if pair[0].1.episode_index == pair[1].1.episode_index {
+            return Err(DataError::Meta {
+                path: episodes_path.into(),
+                field: format!("line {}: episode_index", pair[1].0),
+                problem: format!("episode_index {} listed twice", pair[1].1.episode_index),
+            });
+        }
+    }
+    if listed.len() != info.total_episodes {
+        return Err(meta(
+            "total_episodes",
+            format!(
+                "says {}, but meta/episodes.jsonl lists {}",
+                info.total_episodes,
+                listed.len()
+            ),
+        ));
+    }
+    let frames: usize = listed.iter().map(|(_, e)| e.length).sum();
+    if frames != info.total_frames {
+        return Err(meta(
+            "total_frames",
+            format!(
+                "says {}, but the lengths in meta/episodes.jsonl add up to {frames}",
+                info.total_frames
+            ),
+        ));
+    }
+    Ok(listed)
+}
+
 impl LeRobotDataset {
     /// Reads `dir/meta/*` and every episode's parquet file, checking them against each other.
     pub fn open(dir: impl AsRef<Path>) -> Result<Self, DataError> {
@@ -179,147 +353,12 @@ impl LeRobotDataset {
         }
         let info_path = root.join("meta/info.json");
         let info: InfoJson = read_json(&info_path)?;
-        let meta = |field: &str, problem: String| DataError::Meta {
-            path: info_path.clone(),
-            field: field.into(),
-            problem,
-        };
-        if info.codebase_version != CODEBASE_VERSION {
-            return Err(meta(
-                "codebase_version",
-                format!(
-                    "expected {CODEBASE_VERSION:?}, found {:?}",
-                    info.codebase_version
-                ),
-            ));
-        }
-        if !(info.fps.is_finite() && info.fps > 0.0) {
-            return Err(meta(
-                "fps",
-                format!("expected a positive number, found {}", info.fps),
-            ));
-        }
-        if info.chunks_size == 0 {
-            return Err(meta("chunks_size", "expected at least 1, found 0".into()));
-        }
-        // Video first: a video-backed dataset has no image bytes in its parquet files, and that
-        // is the one thing its owner needs to hear.
-        for (name, f) in &info.features {
-            if f.dtype == "video" {
-                return Err(DataError::VideoUnsupported {
-                    path: info_path.clone(),
-                    feature: name.clone(),
-                });
-            }
-        }
-        let mut cameras = Vec::new();
-        for (name, f) in &info.features {
-            let Some(camera) = name.strip_prefix(IMAGE_PREFIX) else {
-                continue;
-            };
-            let field = format!("features.{name}");
-            if f.dtype != "image" {
-                return Err(meta(
-                    &field,
-                    format!("expected dtype \"image\", found {:?}", f.dtype),
-                ));
-            }
-            let (h, w, c) = image_shape(f).ok_or_else(|| {
-                meta(
-                    &field,
-                    format!("expected shape [height, width, 3], found {:?}", f.shape),
-                )
-            })?;
-            if c != 3 {
-                return Err(meta(
-                    &field,
-                    format!("expected 3 channels (RGB), found {c}"),
-                ));
-            }
-            cameras.push(CameraInfo {
-                name: camera.to_string(),
-                height: h,
-                width: w,
-            });
-        }
-        if cameras.is_empty() {
-            return Err(meta(
-                "features",
-                format!("no {IMAGE_PREFIX}<camera> feature"),
-            ));
-        }
-        let vector_dim = |key: &str| -> Result<usize, DataError> {
-            let field = format!("features.{key}");
-            let f = info
-                .features
-                .get(key)
-                .ok_or_else(|| meta("features", format!("missing feature {key:?}")))?;
-            if f.dtype != "float32" && f.dtype != "float64" {
-                return Err(meta(
-                    &field,
-                    format!("expected dtype \"float32\", found {:?}", f.dtype),
-                ));
-            }
-            match f.shape.as_slice() {
-                [n] if *n > 0 => Ok(*n),
-                other => Err(meta(
-                    &field,
-                    format!("expected shape [n] with n ≥ 1, found {other:?}"),
-                )),
-            }
-        };
-        let state_dim = vector_dim(STATE)?;
-        let action_dim = vector_dim(ACTION)?;
-        let env_state_dim = if info.features.contains_key(ENV_STATE) {
-            vector_dim(ENV_STATE)?
-        } else {
-            0
-        };
-
-        let tasks_path = root.join("meta/tasks.jsonl");
-        let mut tasks = BTreeMap::new();
-        for (line, t) in read_jsonl::<TaskJson>(&tasks_path)? {
-            if tasks.insert(t.task_index, t.task).is_some() {
-                return Err(DataError::Meta {
-                    path: tasks_path.clone(),
-                    field: format!("line {line}: task_index"),
-                    problem: format!("task_index {} listed twice", t.task_index),
-                });
-            }
-        }
-
-        let episodes_path = root.join("meta/episodes.jsonl");
-        let mut listed = read_jsonl::<EpisodeJson>(&episodes_path)?;
-        listed.sort_by_key(|(_, e)| e.episode_index);
-        for pair in listed.windows(2) {
-            if pair[0].1.episode_index == pair[1].1.episode_index {
-                return Err(DataError::Meta {
-                    path: episodes_path.clone(),
-                    field: format!("line {}: episode_index", pair[1].0),
-                    problem: format!("episode_index {} listed twice", pair[1].1.episode_index),
-                });
-            }
-        }
-        if listed.len() != info.total_episodes {
-            return Err(meta(
-                "total_episodes",
-                format!(
-                    "says {}, but meta/episodes.jsonl lists {}",
-                    info.total_episodes,
-                    listed.len()
-                ),
-            ));
-        }
-        let frames: usize = listed.iter().map(|(_, e)| e.length).sum();
-        if frames != info.total_frames {
-            return Err(meta(
-                "total_frames",
-                format!(
-                    "says {}, but the lengths in meta/episodes.jsonl add up to {frames}",
-                    info.total_frames
-                ),
-            ));
-        }
+        let meta = |field: &str, problem: String| meta_error(&info_path, field, problem);
+        check_info(&info, &info_path)?;
+        let cameras = cameras_of(&info, &info_path)?;
+        let (state_dim, action_dim, env_state_dim) = vector_dims(&info, &info_path)?;
+        let tasks = read_tasks(&root.join("meta/tasks.jsonl"))?;
+        let listed = read_episode_list(&root.join("meta/episodes.jsonl"), &info, &info_path)?;
 
         let layout = Layout {
             cameras: &cameras,
