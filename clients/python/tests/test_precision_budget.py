@@ -13,6 +13,7 @@ import pytest
 import hamlet_sim
 from hamlet_sim.reactive import ReactiveExpert
 
+
 @pytest.fixture(scope="module")
 def budget(diagnostic):
     return diagnostic("precision_budget")
