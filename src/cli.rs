@@ -265,9 +265,13 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
         .collect();
     println!("cameras        {}", cams.join(", "));
     println!(
-        "vision         {}² px, patch {}, d {}, {} layers, {} tokens per view{}",
+        "vision         {}² px, patch {}{}, d {}, {} layers, {} tokens per view{}",
         c.vision.image_size,
         c.vision.patch_size,
+        match c.vision.stem_patch {
+            Some(q) => format!(" (an MLP stem on {q}-pixel sub-patches)"),
+            None => String::new(),
+        },
         c.vision.hidden_size,
         c.vision.num_layers,
         c.vision.tokens_per_image(),

@@ -51,6 +51,7 @@ fn small_config() -> PolicyConfig {
         intermediate_size: 64,
         layer_norm_eps: 1e-6,
         token_merge: 1,
+        stem_patch: None,
     };
     cfg.language = LanguageConfig {
         vocab_size: 32,

@@ -313,8 +313,21 @@ mod tests {
     /// covers the same ground from committed files.
     #[test]
     fn matches_the_numpy_reference() -> Result<()> {
-        let mut cfg = PolicyConfig::tiny();
-        cfg.vision = crate::model::config::VisionConfig {
+        check_against_the_numpy_reference(small_vision())
+    }
+
+    /// The hMLP stem (`vision.stem_patch`) with a token merge, as a finer tower would use them.
+    #[test]
+    fn a_tower_with_a_stem_matches_the_numpy_reference() -> Result<()> {
+        let mut vision = small_vision();
+        vision.patch_size = 4;
+        vision.stem_patch = Some(2);
+        vision.token_merge = 2;
+        check_against_the_numpy_reference(vision)
+    }
+
+    fn small_vision() -> crate::model::config::VisionConfig {
+        crate::model::config::VisionConfig {
             image_size: 16,
             patch_size: 4,
             hidden_size: 24,
@@ -323,7 +336,15 @@ mod tests {
             intermediate_size: 40,
             layer_norm_eps: 1e-6,
             token_merge: 1,
-        };
+            stem_patch: None,
+        }
+    }
+
+    fn check_against_the_numpy_reference(
+        vision: crate::model::config::VisionConfig,
+    ) -> Result<()> {
+        let mut cfg = PolicyConfig::tiny();
+        cfg.vision = vision;
         cfg.language.vocab_size = 12;
         cfg.language.hidden_size = 32;
         cfg.language.num_heads = 4;

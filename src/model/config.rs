@@ -84,6 +84,13 @@ pub struct VisionConfig {
     /// tower 64 patches and the language model 16 tokens, as patch 16 does). Absent: 1.
     #[serde(default = "one_usize", skip_serializing_if = "is_one")]
     pub token_merge: usize,
+    /// q: the patch embedding becomes a two-stage stem (DeiT III's hMLP stem): each q×q
+    /// sub-patch → Linear(3q² → d_v) → GELU, then each patch's (p/q)² sub-patch features →
+    /// Linear → d_v, so a patch is read by a small MLP instead of one linear map (the tower
+    /// reads where a small object sits inside a patch through a non-linearity). q must divide
+    /// `patch_size`. Absent: no stem, the plain `Conv2d(3, d_v, p, p)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stem_patch: Option<usize>,
 }
 
 impl VisionConfig {
@@ -301,6 +308,7 @@ impl PolicyConfig {
                 intermediate_size: 256,
                 layer_norm_eps: 1e-6,
                 token_merge: 1,
+                stem_patch: None,
             },
             language: LanguageConfig {
                 vocab_size: 64,
@@ -416,6 +424,15 @@ impl PolicyConfig {
                 v.image_size / v.patch_size.max(1)
             ),
         )?;
+        if let Some(q) = v.stem_patch {
+            check(
+                q > 0 && v.patch_size.is_multiple_of(q),
+                format!(
+                    "vision.stem_patch {q} must be a positive divisor of vision.patch_size {}",
+                    v.patch_size
+                ),
+            )?;
+        }
         check(
             v.num_heads > 0 && v.hidden_size.is_multiple_of(v.num_heads),
             format!(

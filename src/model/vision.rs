@@ -2,7 +2,8 @@
 //! `backbone.eagle_model.vision_model.vision_model.*` in a GR00T N1.5 checkpoint.
 //!
 //! Dataflow: patchify (a stride-p convolution, written as unfold + matmul so autograd sees only
-//! primitive ops) → + learned position embedding → pre-norm encoder layers
+//! primitive ops; with `stem_patch` q, a stride-q convolution, GELU, then a stride-p/q
+//! convolution over its feature map) → + learned position embedding → pre-norm encoder layers
 //! (`x += attn(layer_norm1(x))`, `x += mlp(layer_norm2(x))`, MLP with tanh-GELU as SigLIP's
 //! `gelu_pytorch_tanh`) → `post_layernorm` → (with `token_merge` r > 1) each r×r block of
 //! neighbouring tokens concatenated into one. Patches and merged tokens are numbered row-major.
@@ -14,11 +15,15 @@ use super::config::VisionConfig;
 use super::kernels::add_trailing;
 use super::nn::{attention, fan_in_init, gelu_tanh, merge_heads, split_heads, LayerNorm, Linear};
 
-/// Patch embedding: a `Conv2d(3, d_v, kernel = stride = p)` plus a learned position per patch.
+/// Patch embedding: a `Conv2d(3, d_v, kernel = stride = p)` plus a learned position per patch;
+/// with a stem, `Conv2d(3, d_v, q, q)` → GELU → `Conv2d(d_v, d_v, p/q, p/q)`.
 #[derive(Debug, Clone)]
 struct Embeddings {
-    /// `[d_v, 3·p·p]`: the conv kernel `[d_v, 3, p, p]` flattened in (channel, row, column) order,
-    /// the same order in which [`Embeddings::patchify`] lays out a patch.
+    /// The stem's first convolution, when `stem_patch` is set.
+    stem: Option<Stem>,
+    /// `[d_v, c_in·k·k]`: the conv kernel `[d_v, c_in, k, k]` flattened in (channel, row,
+    /// column) order, the same order in which [`patchify`] lays out a patch. Without a stem
+    /// c_in = 3 and k = p; with one c_in = d_v and k = p/q, over the stem's feature map.
     patch_weight: Tensor,
     patch_bias: Tensor,
     position: Tensor,
@@ -26,11 +31,44 @@ struct Embeddings {
     image_size: usize,
 }
 
+/// The hMLP stem's first stage: every q×q sub-patch through `Conv2d(3, d_v, q, q)` and GELU.
+#[derive(Debug, Clone)]
+struct Stem {
+    /// `[d_v, 3·q·q]`, flattened like [`Embeddings::patch_weight`].
+    weight: Tensor,
+    bias: Tensor,
+    size: usize,
+}
+
+/// `[N, C, H, W]` → `[N, (H/k)·(W/k), C·k·k]`: the k×k blocks row-major, each laid out in
+/// (channel, row, column) order, as a `Conv2d` kernel `[out, C, k, k]` flattens.
+fn patchify(x: &Tensor, k: usize) -> Result<Tensor> {
+    let (n, c, h, w) = x.dims4()?;
+    let (gh, gw) = (h / k, w / k);
+    x.reshape((n, c, gh, k, gw, k))?
+        .permute((0, 2, 4, 1, 3, 5))?
+        .contiguous()?
+        .reshape((n, gh * gw, c * k * k))
+}
+
 impl Embeddings {
     fn new(cfg: &VisionConfig, vb: VarBuilder) -> Result<Self> {
         let (d, p) = (cfg.hidden_size, cfg.patch_size);
+        let (stem, c_in, k) = match cfg.stem_patch {
+            Some(q) => {
+                let sv = vb.pp("patch_stem");
+                let weight = sv.get_with_hints((d, 3, q, q), "weight", fan_in_init(3 * q * q))?;
+                let stem = Stem {
+                    weight: weight.reshape((d, 3 * q * q))?,
+                    bias: sv.get_with_hints(d, "bias", Init::Const(0.0))?,
+                    size: q,
+                };
+                (Some(stem), d, p / q)
+            }
+            None => (None, 3, p),
+        };
         let pe = vb.pp("patch_embedding");
-        let weight = pe.get_with_hints((d, 3, p, p), "weight", fan_in_init(3 * p * p))?;
+        let weight = pe.get_with_hints((d, c_in, k, k), "weight", fan_in_init(c_in * k * k))?;
         let patch_bias = pe.get_with_hints(d, "bias", Init::Const(0.0))?;
         // SigLIP's own init, N(0, 1/d): at the scale of the patch embeddings (fan-in init), so
         // a fresh model can tell patches apart by position from the first step. At 0.02 the
@@ -44,7 +82,8 @@ impl Embeddings {
             },
         )?;
         Ok(Embeddings {
-            patch_weight: weight.reshape((d, 3 * p * p))?,
+            stem,
+            patch_weight: weight.reshape((d, c_in * k * k))?,
             patch_bias,
             position,
             patch_size: p,
@@ -52,16 +91,26 @@ impl Embeddings {
         })
     }
 
-    /// `[N, 3, H, W]` → `[N, (H/p)·(W/p), 3·p·p]`, patches row-major.
-    fn patchify(&self, pixels: &Tensor) -> Result<Tensor> {
-        let (n, c, h, w) = pixels.dims4()?;
-        let p = self.patch_size;
-        let (gh, gw) = (h / p, w / p);
-        pixels
-            .reshape((n, c, gh, p, gw, p))?
-            .permute((0, 2, 4, 1, 3, 5))?
+    /// `[N, 3, H, W]` → what the patch convolution reads, `[N, patches, c_in·k·k]`: the pixels
+    /// of each patch, or with a stem the GELU'd stem features of each patch's sub-patches.
+    fn patch_inputs(&self, pixels: &Tensor) -> Result<Tensor> {
+        let Some(stem) = &self.stem else {
+            return patchify(pixels, self.patch_size);
+        };
+        let (n, _, h, w) = pixels.dims4()?;
+        let q = stem.size;
+        let features = gelu_tanh(
+            &Linear::from_tensors(stem.weight.clone(), Some(stem.bias.clone()))
+                .forward(&patchify(pixels, q)?)?,
+        )?;
+        // [N, (H/q)·(W/q), d] → the feature map [N, d, H/q, W/q] that the second convolution
+        // strides over.
+        let d = features.dim(2)?;
+        let map = features
+            .transpose(1, 2)?
             .contiguous()?
-            .reshape((n, gh * gw, c * p * p))
+            .reshape((n, d, h / q, w / q))?;
+        patchify(&map, self.patch_size / q)
     }
 
     fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
@@ -73,7 +122,7 @@ impl Embeddings {
                 s = self.image_size
             );
         }
-        let patches = self.patchify(pixels)?;
+        let patches = self.patch_inputs(pixels)?;
         let x = Linear::from_tensors(self.patch_weight.clone(), Some(self.patch_bias.clone()))
             .forward(&patches)?;
         add_trailing(&x, &self.position)
@@ -182,6 +231,14 @@ impl VisionModel {
                 cfg.token_merge
             );
         }
+        if let Some(q) = cfg.stem_patch {
+            if q == 0 || !cfg.patch_size.is_multiple_of(q) {
+                bail!(
+                    "vision.stem_patch {q} must be a positive divisor of vision.patch_size {}",
+                    cfg.patch_size
+                );
+            }
+        }
         if cfg.num_heads == 0 || !cfg.hidden_size.is_multiple_of(cfg.num_heads) {
             bail!(
                 "vision.hidden_size {} must be divisible by vision.num_heads {}",
@@ -286,6 +343,53 @@ mod tests {
             .to_scalar::<f32>()?;
         assert!(diff < 1e-4, "patchify differs from conv2d by {diff}");
         Ok(())
+    }
+
+    #[test]
+    fn a_stem_is_a_convolution_a_gelu_and_a_strided_convolution() -> Result<()> {
+        let dev = Device::Cpu;
+        let mut cfg = PolicyConfig::tiny().vision;
+        cfg.patch_size = 8;
+        cfg.stem_patch = Some(2);
+        let varmap = VarMap::new();
+        let model = VisionModel::new(&cfg, VarBuilder::from_varmap(&varmap, DType::F32, &dev))?;
+        let (s, d, q) = (cfg.image_size, cfg.hidden_size, 2);
+        let pixels = Tensor::randn(0f32, 1.0, (2, 3, s, s), &dev)?;
+        let ours = model
+            .embeddings
+            .forward(&pixels)?
+            .broadcast_sub(&model.embeddings.position)?;
+        let stem = model.embeddings.stem.as_ref().expect("a stem");
+        let first = pixels
+            .conv2d(&stem.weight.reshape((d, 3, q, q))?, 0, q, 1, 1)?
+            .broadcast_add(&stem.bias.reshape((1, d, 1, 1))?)?;
+        let kernel = model.embeddings.patch_weight.reshape((d, d, 4, 4))?;
+        let conv = gelu_tanh(&first)?
+            .conv2d(&kernel, 0, 4, 1, 1)?
+            .broadcast_add(&model.embeddings.patch_bias.reshape((1, d, 1, 1))?)?
+            .flatten_from(2)?
+            .transpose(1, 2)?;
+        assert_eq!(ours.dims(), &[2, 64, d]);
+        let diff = (ours - conv)?
+            .abs()?
+            .flatten_all()?
+            .max(0)?
+            .to_scalar::<f32>()?;
+        assert!(diff < 1e-4, "the stem differs from conv2d → GELU → conv2d by {diff}");
+        Ok(())
+    }
+
+    #[test]
+    fn a_stem_that_does_not_divide_the_patch_is_refused() {
+        let mut cfg = PolicyConfig::tiny().vision;
+        cfg.stem_patch = Some(3);
+        let varmap = VarMap::new();
+        let err = VisionModel::new(
+            &cfg,
+            VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("stem_patch 3"), "{err}");
     }
 
     #[test]
