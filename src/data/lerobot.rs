@@ -288,7 +288,7 @@ fn vector_dims(info: &InfoJson, info_path: &Path) -> Result<(usize, usize, usize
 /// `meta/tasks.jsonl`: task index → instruction, each index once.
 fn read_tasks(tasks_path: &Path) -> Result<BTreeMap<usize, String>, DataError> {
     let mut tasks = BTreeMap::new();
-    for (line, t) in read_jsonl::<TaskJson>(&tasks_path)? {
+    for (line, t) in read_jsonl::<TaskJson>(tasks_path)? {
         if tasks.insert(t.task_index, t.task).is_some() {
             return Err(DataError::Meta {
                 path: tasks_path.into(),
@@ -307,7 +307,7 @@ fn read_episode_list(
     info_path: &Path,
 ) -> Result<Vec<(usize, EpisodeJson)>, DataError> {
     let meta = |field: &str, problem: String| meta_error(info_path, field, problem);
-    let mut listed = read_jsonl::<EpisodeJson>(&episodes_path)?;
+    let mut listed = read_jsonl::<EpisodeJson>(episodes_path)?;
     listed.sort_by_key(|(_, e)| e.episode_index);
     for pair in listed.windows(2) {
         if pair[0].1.episode_index == pair[1].1.episode_index {

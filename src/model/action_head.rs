@@ -715,15 +715,8 @@ impl MomentProjector {
 mod tests {
     use super::*;
     use crate::model::config::PolicyConfig;
+    use crate::model::nn::max_abs_diff;
     use candle_nn::VarMap;
-
-    fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f32> {
-        (a - b)?
-            .abs()?
-            .flatten_all()?
-            .max(D::Minus1)?
-            .to_scalar::<f32>()
-    }
 
     /// A smaller head than tiny so the tests run fast, same structure.
     fn small_cfg() -> ActionHeadConfig {

@@ -169,6 +169,7 @@ impl Backbone {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::nn::max_abs_diff;
     use candle_core::{Device, IndexOp};
     use candle_nn::VarMap;
 
@@ -182,10 +183,6 @@ mod tests {
     fn images(b: usize, v: usize, seed_shift: f64) -> Result<Tensor> {
         (Tensor::rand(0f32, 1.0, (b, v, 64, 64, 3), &Device::Cpu)? * (1.0 - seed_shift))?
             + seed_shift / 2.0
-    }
-
-    fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f32> {
-        (a - b)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>()
     }
 
     #[test]
@@ -340,9 +337,7 @@ mod tests {
         }
     }
 
-    fn check_against_the_numpy_reference(
-        vision: crate::model::config::VisionConfig,
-    ) -> Result<()> {
+    fn check_against_the_numpy_reference(vision: crate::model::config::VisionConfig) -> Result<()> {
         let mut cfg = PolicyConfig::tiny();
         cfg.vision = vision;
         cfg.language.vocab_size = 12;

@@ -215,6 +215,7 @@ impl LanguageModel {
 mod tests {
     use super::*;
     use crate::model::config::PolicyConfig;
+    use crate::model::nn::max_abs_diff;
     use candle_core::{Device, IndexOp};
     use candle_nn::VarMap;
 
@@ -222,10 +223,6 @@ mod tests {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
         LanguageModel::new(&PolicyConfig::tiny().language, vb)
-    }
-
-    fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f32> {
-        (a - b)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>()
     }
 
     #[test]

@@ -198,17 +198,9 @@ impl MemoryModule {
 mod tests {
     use super::*;
     use crate::model::config::PolicyConfig;
+    use crate::model::nn::max_abs_diff;
     use candle_core::DType;
-    use candle_core::D;
     use candle_nn::VarMap;
-
-    fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f32> {
-        (a - b)?
-            .abs()?
-            .flatten_all()?
-            .max(D::Minus1)?
-            .to_scalar::<f32>()
-    }
 
     fn module(mask: MemoryMask) -> Result<(MemoryModule, VarMap)> {
         let mut cfg = PolicyConfig::tiny().hamlet.memory;

@@ -329,6 +329,13 @@ pub fn to_f32(x: &Tensor) -> Result<Tensor> {
     x.to_dtype(DType::F32)
 }
 
+/// The largest element-wise |a − b|: how far apart two tensors of one shape are (the tests'
+/// measure against references and between runs).
+#[cfg(test)]
+pub(crate) fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f32> {
+    (a - b)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

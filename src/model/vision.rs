@@ -300,6 +300,7 @@ impl VisionModel {
 mod tests {
     use super::*;
     use crate::model::config::PolicyConfig;
+    use crate::model::nn::max_abs_diff;
     use candle_core::{DType, Device, IndexOp};
     use candle_nn::VarMap;
 
@@ -336,11 +337,7 @@ mod tests {
             .broadcast_add(&model.embeddings.patch_bias.reshape((1, d, 1, 1))?)?
             .flatten_from(2)?
             .transpose(1, 2)?;
-        let diff = (ours - conv)?
-            .abs()?
-            .flatten_all()?
-            .max(0)?
-            .to_scalar::<f32>()?;
+        let diff = max_abs_diff(&ours, &conv)?;
         assert!(diff < 1e-4, "patchify differs from conv2d by {diff}");
         Ok(())
     }
@@ -370,12 +367,11 @@ mod tests {
             .flatten_from(2)?
             .transpose(1, 2)?;
         assert_eq!(ours.dims(), &[2, 64, d]);
-        let diff = (ours - conv)?
-            .abs()?
-            .flatten_all()?
-            .max(0)?
-            .to_scalar::<f32>()?;
-        assert!(diff < 1e-4, "the stem differs from conv2d → GELU → conv2d by {diff}");
+        let diff = max_abs_diff(&ours, &conv)?;
+        assert!(
+            diff < 1e-4,
+            "the stem differs from conv2d → GELU → conv2d by {diff}"
+        );
         Ok(())
     }
 
