@@ -1456,3 +1456,101 @@ fn a_token_merged_tower_trains_scene_and_hamlet_caches_its_tokens_and_serves() {
     assert_eq!(report.memory_mode, MemoryMode::Hamlet);
     serve_two_steps(&out, MemoryMode::Hamlet);
 }
+
+/// `--ema-decay D`: the checkpoint holds the average of the stepped weights, which is checked
+/// against the recurrence computed here in f64 from a plain run's per-step checkpoints (the
+/// average does not change what the optimizer does: the stepped weights are that run's, bit
+/// for bit); `--resume` continues both; kept copies serve; a decay outside [0, 1) and a
+/// resume with another one are refused.
+#[test]
+fn ema_checkpoints_hold_the_average_of_the_stepped_weights() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let steps = 8u64;
+    let run = |name: &str, ema: Option<f64>, stop_at: Option<u64>, resume: bool| {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), steps, 6, 1e-3);
+        a.init = Some(init.clone());
+        a.ema_decay = ema;
+        a.stop_at = stop_at;
+        a.resume = resume;
+        a.checkpoint_every = 1;
+        a.keep_checkpoints = true;
+        train(Stage::Hamlet, &a).map(|_| out).map_err(|e| e.to_string())
+    };
+    let decay = 0.6;
+    let plain = run("plain", None, None, false).expect("plain run");
+    let averaged = run("ema", Some(decay), None, false).expect("ema run");
+    assert!(!plain.join("training_weights.safetensors").exists());
+    let stepped = candle_core::safetensors::load(
+        averaged.join("training_weights.safetensors"),
+        &candle_core::Device::Cpu,
+    )
+    .expect("training weights");
+
+    let init_t = tensors(&init);
+    let (plain_t, ema_t) = (tensors(&plain), tensors(&averaged));
+    let per_step: Vec<HashMap<String, Tensor>> = (1..=steps)
+        .map(|s| tensors(&hamlet::train::kept_checkpoint_dir(&plain, s)))
+        .collect();
+    let values = |t: &Tensor| -> Vec<f64> {
+        let v = t.flatten_all().and_then(|t| t.to_vec1::<f32>()).expect("f32");
+        v.into_iter().map(f64::from).collect()
+    };
+    let mut trained = 0;
+    for (name, t) in &ema_t {
+        if !is_trainable(Stage::Hamlet, name) {
+            assert_eq!(bits(t), bits(&init_t[name]), "{name}: frozen tensor moved");
+            assert!(!stepped.contains_key(name), "{name} is frozen, not stepped");
+            continue;
+        }
+        trained += 1;
+        assert_eq!(
+            bits(&stepped[name]),
+            bits(&plain_t[name]),
+            "{name}: the average changed the stepped weights"
+        );
+        // s_0 = θ_0 (the init), s_n = d_n·s_{n−1} + (1 − d_n)·θ_n, d_n = min(D, n / (9 + n)).
+        let mut s = values(&init_t[name]);
+        for (k, weights) in per_step.iter().enumerate() {
+            let n = (k + 1) as f64;
+            let d = decay.min(n / (9.0 + n));
+            for (s, w) in s.iter_mut().zip(values(&weights[name])) {
+                *s = d * *s + (1.0 - d) * w;
+            }
+        }
+        let got = values(t);
+        let worst = s
+            .iter()
+            .zip(&got)
+            .map(|(e, g)| (e - g).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-6, "{name}: average off by {worst}");
+        if values(&stepped[name]) != got {
+            trained += 1000;
+        }
+    }
+    assert!(trained > 1000, "no averaged tensor differs from the stepped weights");
+    serve_two_steps(&hamlet::train::kept_checkpoint_dir(&averaged, 4), MemoryMode::Hamlet);
+
+    // Stopped at step 4 and resumed: the same average and stepped weights, bit for bit.
+    let split = run("ema-split", Some(decay), Some(4), false).expect("first half");
+    run("ema-split", Some(decay), None, true).expect("resumed half");
+    let split_stepped = candle_core::safetensors::load(
+        split.join("training_weights.safetensors"),
+        &candle_core::Device::Cpu,
+    )
+    .expect("training weights");
+    for (name, t) in tensors(&split) {
+        assert_eq!(bits(&t), bits(&ema_t[&name]), "{name}: average differs after resume");
+    }
+    for (name, t) in &split_stepped {
+        assert_eq!(bits(t), bits(&stepped[name]), "{name}: stepped weights differ after resume");
+    }
+
+    let err = run("ema-split", Some(0.5), None, true).expect_err("another decay on resume");
+    assert!(err.contains("--ema-decay 0.5"), "{err}");
+    let err = run("ema-one", Some(1.0), None, false).expect_err("decay 1");
+    assert!(err.contains("--ema-decay 1") && err.contains("[0, 1)"), "{err}");
+}

@@ -8,15 +8,18 @@
 //! - [`cache`]: per-frame outputs of the frozen backbone, computed once (stage 2's speed lever).
 //! - [`feature_store`]: those outputs kept on disk between runs (`--feature-cache DIR`).
 //! - [`lead_weight`]: `--lead-weight N:W`, the flow-matching loss weighted towards a chunk's head.
+//! - [`ema`]: `--ema-decay D`, the checkpoints' weights an exponential moving average.
 //!
 //! The output directory `--out` is itself the checkpoint directory (`config.json`,
 //! `model.safetensors`, `tokenizer.json`, `stats.json`) plus `trainer_state.json` and
-//! `optimizer.safetensors`, rewritten at every periodic checkpoint and at the end. Every random
+//! `optimizer.safetensors` (with `--ema-decay`, also `training_weights.safetensors`), rewritten
+//! at every periodic checkpoint and at the end. Every random
 //! draw is a pure function of the seed and the step (batch order of (seed, epoch), noise, flow
 //! times, TCL negatives and augmentations of (seed, step)), and cached values are pure functions
 //! of their frame, so `--resume` from a checkpoint continues bit for bit as if never stopped.
 
 pub mod cache;
+pub mod ema;
 pub mod feature_store;
 pub mod lead_weight;
 pub mod optim;
@@ -41,6 +44,7 @@ use crate::model::tokenizer::TokenizerError;
 
 use lead_weight::LeadWeight;
 use optim::{clip_scale, AdamW, AdamWConfig, LrSchedule, OptimError};
+use ema::Ema;
 use params::Params;
 use scene::{MemoryProbe, MEMORY_PROBE_PREFIX};
 use stages::{is_trainable, StageInputs, StageModel};
@@ -49,6 +53,9 @@ use stages::{is_trainable, StageInputs, StageModel};
 pub const TRAINER_STATE_FILE: &str = "trainer_state.json";
 /// `optimizer.safetensors` in the output directory.
 pub const OPTIMIZER_FILE: &str = "optimizer.safetensors";
+/// `training_weights.safetensors` in the output directory of a `--ema-decay` run: the weights the
+/// optimizer steps (the checkpoint's `model.safetensors` holds their average).
+pub const TRAINING_WEIGHTS_FILE: &str = "training_weights.safetensors";
 
 /// A training stage (DESIGN §2, "Training stages").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
@@ -234,6 +241,12 @@ pub struct TrainArgs {
     /// Clip the global gradient norm to this (0: no clipping) [default: 1.0].
     #[arg(long, env = "HAMLET_TRAIN_MAX_GRAD_NORM")]
     pub max_grad_norm: Option<f64>,
+    /// Checkpoints hold an exponential moving average of the trained weights with this decay
+    /// (e.g. 0.999: about the last 1000 steps), warmed up as min(D, (1+n)/(10+n)) after n
+    /// updates; the stepped weights are kept in training_weights.safetensors for --resume
+    /// [default: 0, off: checkpoints hold the stepped weights].
+    #[arg(long, env = "HAMLET_TRAIN_EMA_DECAY", value_name = "D")]
+    pub ema_decay: Option<f64>,
     /// T, steps of history (hamlet and multiframe) [default: the checkpoint's].
     #[arg(long, env = "HAMLET_TRAIN_HISTORY")]
     pub history: Option<usize>,
@@ -324,6 +337,7 @@ impl TrainArgs {
             weight_decay: None,
             warmup_ratio: None,
             max_grad_norm: None,
+            ema_decay: None,
             history: None,
             history_stride: None,
             checkpoint_every: 500,
@@ -383,6 +397,9 @@ pub struct RunConfig {
     /// `--cache-dtype` (f32 when absent: runs saved before it existed cached in f32).
     #[serde(default, skip_serializing_if = "CacheDtype::is_f32")]
     pub cache_dtype: CacheDtype,
+    /// `--ema-decay` (0 when absent: off; runs saved before it existed had none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub ema_decay: f64,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -556,9 +573,41 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     )?;
 
     check_freeze_prefixes(&run.freeze, &ckpt)?;
+    // With --ema-decay the checkpoint holds the average (on --resume: the saved one), and the
+    // stepped weights of a resumed run come from training_weights.safetensors.
+    let ema_start = (run.ema_decay > 0.0).then(|| ckpt.tensors.clone());
+    let stepped = if resuming && run.ema_decay > 0.0 {
+        let path = out.join(TRAINING_WEIGHTS_FILE);
+        let stepped = ema::load_training_weights(&path).map_err(|e| TrainError::State {
+            path: path.clone(),
+            message: format!("cannot read the stepped weights a --ema-decay run resumes from: {e}"),
+        })?;
+        ckpt.tensors.extend(stepped.iter().map(|(n, t)| (n.clone(), t.clone())));
+        Some((path, stepped))
+    } else {
+        None
+    };
     let params = Params::new(&ckpt.tensors, |name| {
         is_trainable(stage, name) && !run.freeze.iter().any(|p| name.starts_with(p.as_str()))
     })?;
+    let trainable = params.trainable();
+    if let Some((path, stepped)) = &stepped {
+        if let Some((name, _)) = trainable.iter().find(|(n, _)| !stepped.contains_key(n)) {
+            return Err(TrainError::State {
+                path: path.clone(),
+                message: format!("missing tensor `{name}`: saved for other trainable parameters"),
+            });
+        }
+    }
+    let ema = match ema_start {
+        Some(start) => Some(Ema::new(run.ema_decay, &trainable, &start).map_err(|message| {
+            TrainError::State {
+                path: out.join(crate::model::checkpoint::WEIGHTS_FILE),
+                message,
+            }
+        })?),
+        None => None,
+    };
     let mut model = StageModel::build(stage, &cfg, &params)?;
     let inputs = attach_feature_store(args, inputs, &model, &ckpt, &cfg, &tokenizer_file, &data)?;
     let mut opt = AdamW::new(params.trainable(), run.adamw)?;
@@ -612,6 +661,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         cfg,
         params,
         state,
+        ema,
     };
     let started = Instant::now();
     let first_step = trainer.state.step;
@@ -633,6 +683,9 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         let grad_norm = opt.grad_norm(&grads)?;
         let lr = schedule.at(step);
         opt.step(&grads, lr, clip_scale(grad_norm, run.max_grad_norm))?;
+        if let Some(ema) = &mut trainer.ema {
+            ema.update(&trainable, step)?;
+        }
         phases.forward += (t1 - t0).as_secs_f64();
         phases.backward += (t2 - t1).as_secs_f64();
         phases.optimizer += t2.elapsed().as_secs_f64();
@@ -1144,7 +1197,14 @@ fn fresh_run(
         gripper_offsets,
         memory_probe,
         cache_dtype: args.cache_dtype.unwrap_or_default(),
+        ema_decay: args.ema_decay.unwrap_or(0.0),
     };
+    if !(0.0..1.0).contains(&run.ema_decay) {
+        return Err(TrainError::Invalid(format!(
+            "--ema-decay {} is not a decay in [0, 1) (0 turns the average off)",
+            run.ema_decay
+        )));
+    }
     if run.lead_weight.is_some() && matches!(stage, Stage::Scene | Stage::Tcl) {
         return Err(TrainError::Invalid(format!(
             "--lead-weight weighs the flow-matching loss; {stage} trains no action head (use it \
@@ -1383,6 +1443,11 @@ fn check_resume(
         run.memory_probe.to_string(),
     );
     check(
+        "ema-decay",
+        args.ema_decay.map(|v| v.to_string()),
+        run.ema_decay.to_string(),
+    );
+    check(
         "cache-dtype",
         args.cache_dtype.map(|v| v.to_string()),
         run.cache_dtype.to_string(),
@@ -1470,6 +1535,8 @@ struct Trainer {
     cfg: PolicyConfig,
     params: Params,
     state: TrainerState,
+    /// `--ema-decay`'s average: what the checkpoints hold in place of the stepped weights.
+    ema: Option<Ema>,
 }
 
 impl Trainer {
@@ -1488,6 +1555,18 @@ impl Trainer {
         let mut ckpt = self.ckpt.clone();
         ckpt.config = self.cfg.clone();
         ckpt.tensors = self.params.snapshot()?;
+        let mut resume_only = vec![OPTIMIZER_FILE];
+        if let Some(ema) = &self.ema {
+            ckpt.tensors.extend(ema.weights()?);
+            let path = staging.join(TRAINING_WEIGHTS_FILE);
+            ema::save_training_weights(&self.params.trainable(), &path).map_err(|e| {
+                TrainError::State {
+                    path,
+                    message: format!("cannot write the stepped weights: {e}"),
+                }
+            })?;
+            resume_only.push(TRAINING_WEIGHTS_FILE);
+        }
         ckpt.save(&staging)?;
         opt.save(&staging.join(OPTIMIZER_FILE))?;
         let state_json =
@@ -1498,14 +1577,12 @@ impl Trainer {
         std::fs::write(staging.join(TRAINER_STATE_FILE), state_json + "\n")
             .map_err(io(&staging.join(TRAINER_STATE_FILE)))?;
         use crate::model::checkpoint::{CONFIG_FILE, STATS_FILE, TOKENIZER_FILE, WEIGHTS_FILE};
-        for name in [
-            CONFIG_FILE,
-            WEIGHTS_FILE,
-            TOKENIZER_FILE,
-            STATS_FILE,
-            OPTIMIZER_FILE,
-            TRAINER_STATE_FILE,
-        ] {
+        let written = [CONFIG_FILE, WEIGHTS_FILE, TOKENIZER_FILE, STATS_FILE];
+        for name in written
+            .into_iter()
+            .chain(resume_only)
+            .chain([TRAINER_STATE_FILE])
+        {
             let dst = self.out.join(name);
             std::fs::rename(staging.join(name), &dst).map_err(io(&dst))?;
         }
