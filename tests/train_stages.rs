@@ -1477,7 +1477,9 @@ fn ema_checkpoints_hold_the_average_of_the_stepped_weights() {
         a.resume = resume;
         a.checkpoint_every = 1;
         a.keep_checkpoints = true;
-        train(Stage::Hamlet, &a).map(|_| out).map_err(|e| e.to_string())
+        train(Stage::Hamlet, &a)
+            .map(|_| out)
+            .map_err(|e| e.to_string())
     };
     let decay = 0.6;
     let plain = run("plain", None, None, false).expect("plain run");
@@ -1495,7 +1497,10 @@ fn ema_checkpoints_hold_the_average_of_the_stepped_weights() {
         .map(|s| tensors(&hamlet::train::kept_checkpoint_dir(&plain, s)))
         .collect();
     let values = |t: &Tensor| -> Vec<f64> {
-        let v = t.flatten_all().and_then(|t| t.to_vec1::<f32>()).expect("f32");
+        let v = t
+            .flatten_all()
+            .and_then(|t| t.to_vec1::<f32>())
+            .expect("f32");
         v.into_iter().map(f64::from).collect()
     };
     let mut trained = 0;
@@ -1531,8 +1536,14 @@ fn ema_checkpoints_hold_the_average_of_the_stepped_weights() {
             trained += 1000;
         }
     }
-    assert!(trained > 1000, "no averaged tensor differs from the stepped weights");
-    serve_two_steps(&hamlet::train::kept_checkpoint_dir(&averaged, 4), MemoryMode::Hamlet);
+    assert!(
+        trained > 1000,
+        "no averaged tensor differs from the stepped weights"
+    );
+    serve_two_steps(
+        &hamlet::train::kept_checkpoint_dir(&averaged, 4),
+        MemoryMode::Hamlet,
+    );
 
     // Stopped at step 4 and resumed: the same average and stepped weights, bit for bit.
     let split = run("ema-split", Some(decay), Some(4), false).expect("first half");
@@ -1543,14 +1554,25 @@ fn ema_checkpoints_hold_the_average_of_the_stepped_weights() {
     )
     .expect("training weights");
     for (name, t) in tensors(&split) {
-        assert_eq!(bits(&t), bits(&ema_t[&name]), "{name}: average differs after resume");
+        assert_eq!(
+            bits(&t),
+            bits(&ema_t[&name]),
+            "{name}: average differs after resume"
+        );
     }
     for (name, t) in &split_stepped {
-        assert_eq!(bits(t), bits(&stepped[name]), "{name}: stepped weights differ after resume");
+        assert_eq!(
+            bits(t),
+            bits(&stepped[name]),
+            "{name}: stepped weights differ after resume"
+        );
     }
 
     let err = run("ema-split", Some(0.5), None, true).expect_err("another decay on resume");
     assert!(err.contains("--ema-decay 0.5"), "{err}");
     let err = run("ema-one", Some(1.0), None, false).expect_err("decay 1");
-    assert!(err.contains("--ema-decay 1") && err.contains("[0, 1)"), "{err}");
+    assert!(
+        err.contains("--ema-decay 1") && err.contains("[0, 1)"),
+        "{err}"
+    );
 }

@@ -120,8 +120,9 @@ mod tests {
     fn average_matches_the_recurrence_written_out() -> candle_core::Result<()> {
         let var = scalar_var(0.0)?;
         let vars = vec![("w".to_string(), var.clone())];
-        let start: HashMap<String, Tensor> =
-            [("w".to_string(), var.as_tensor().copy()?)].into_iter().collect();
+        let start: HashMap<String, Tensor> = [("w".to_string(), var.as_tensor().copy()?)]
+            .into_iter()
+            .collect();
         let mut ema = Ema::new(0.9, &vars, &start).unwrap();
         let mut expected = 0f64;
         for k in 1..=40u64 {
@@ -142,10 +143,12 @@ mod tests {
         let vars = vec![("w".to_string(), scalar_var(1.0)?)];
         let err = Ema::new(0.9, &vars, &HashMap::new()).err().unwrap();
         assert!(err.contains("`w`"), "{err}");
-        let wrong: HashMap<String, Tensor> =
-            [("w".to_string(), Tensor::zeros((2, 2), DType::F32, &Device::Cpu)?)]
-                .into_iter()
-                .collect();
+        let wrong: HashMap<String, Tensor> = [(
+            "w".to_string(),
+            Tensor::zeros((2, 2), DType::F32, &Device::Cpu)?,
+        )]
+        .into_iter()
+        .collect();
         let err = Ema::new(0.9, &vars, &wrong).err().unwrap();
         assert!(err.contains("[2, 2]"), "{err}");
         Ok(())

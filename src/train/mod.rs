@@ -42,9 +42,9 @@ use crate::model::config::{MemoryMode, PolicyConfig};
 use crate::model::memory::MemoryModule;
 use crate::model::tokenizer::TokenizerError;
 
+use ema::Ema;
 use lead_weight::LeadWeight;
 use optim::{clip_scale, AdamW, AdamWConfig, LrSchedule, OptimError};
-use ema::Ema;
 use params::Params;
 use scene::{MemoryProbe, MEMORY_PROBE_PREFIX};
 use stages::{is_trainable, StageInputs, StageModel};
@@ -582,7 +582,8 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
             path: path.clone(),
             message: format!("cannot read the stepped weights a --ema-decay run resumes from: {e}"),
         })?;
-        ckpt.tensors.extend(stepped.iter().map(|(n, t)| (n.clone(), t.clone())));
+        ckpt.tensors
+            .extend(stepped.iter().map(|(n, t)| (n.clone(), t.clone())));
         Some((path, stepped))
     } else {
         None
@@ -600,12 +601,12 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         }
     }
     let ema = match ema_start {
-        Some(start) => Some(Ema::new(run.ema_decay, &trainable, &start).map_err(|message| {
-            TrainError::State {
+        Some(start) => Some(
+            Ema::new(run.ema_decay, &trainable, &start).map_err(|message| TrainError::State {
                 path: out.join(crate::model::checkpoint::WEIGHTS_FILE),
                 message,
-            }
-        })?),
+            })?,
+        ),
         None => None,
     };
     let mut model = StageModel::build(stage, &cfg, &params)?;
