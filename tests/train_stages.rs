@@ -1503,14 +1503,13 @@ fn ema_checkpoints_hold_the_average_of_the_stepped_weights() {
             .expect("f32");
         v.into_iter().map(f64::from).collect()
     };
-    let mut trained = 0;
+    let mut averaged_differs = false;
     for (name, t) in &ema_t {
         if !is_trainable(Stage::Hamlet, name) {
             assert_eq!(bits(t), bits(&init_t[name]), "{name}: frozen tensor moved");
             assert!(!stepped.contains_key(name), "{name} is frozen, not stepped");
             continue;
         }
-        trained += 1;
         assert_eq!(
             bits(&stepped[name]),
             bits(&plain_t[name]),
@@ -1532,12 +1531,10 @@ fn ema_checkpoints_hold_the_average_of_the_stepped_weights() {
             .map(|(e, g)| (e - g).abs())
             .fold(0.0, f64::max);
         assert!(worst < 2e-6, "{name}: average off by {worst}");
-        if values(&stepped[name]) != got {
-            trained += 1000;
-        }
+        averaged_differs |= values(&stepped[name]) != got;
     }
     assert!(
-        trained > 1000,
+        averaged_differs,
         "no averaged tensor differs from the stepped weights"
     );
     serve_two_steps(

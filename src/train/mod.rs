@@ -582,8 +582,12 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
             path: path.clone(),
             message: format!("cannot read the stepped weights a --ema-decay run resumes from: {e}"),
         })?;
-        ckpt.tensors
-            .extend(stepped.iter().map(|(n, t)| (n.clone(), t.clone())));
+        // Only tensors the checkpoint has: a stray name must not join the saved model.
+        for (name, t) in &stepped {
+            if let Some(slot) = ckpt.tensors.get_mut(name) {
+                *slot = t.clone();
+            }
+        }
         Some((path, stepped))
     } else {
         None
@@ -611,7 +615,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
     };
     let mut model = StageModel::build(stage, &cfg, &params)?;
     let inputs = attach_feature_store(args, inputs, &model, &ckpt, &cfg, &tokenizer_file, &data)?;
-    let mut opt = AdamW::new(params.trainable(), run.adamw)?;
+    let mut opt = AdamW::new(trainable.clone(), run.adamw)?;
     if resuming {
         opt.load(&out.join(OPTIMIZER_FILE))?;
         if opt.step_count() != state.step {
