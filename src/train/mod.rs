@@ -9,6 +9,10 @@
 //! - [`feature_store`]: those outputs kept on disk between runs (`--feature-cache DIR`).
 //! - [`lead_weight`]: `--lead-weight N:W`, the flow-matching loss weighted towards a chunk's head.
 //! - [`ema`]: `--ema-decay D`, the checkpoints' weights an exponential moving average.
+//! - [`args`]: the flags of `hamlet train <stage>`.
+//! - [`run_state`]: `trainer_state.json` (what a run is fixed to, its loss history) and the
+//!   `--resume` check.
+//! - [`report`]: the summary a run ends with.
 //!
 //! The output directory `--out` is itself the checkpoint directory (`config.json`,
 //! `model.safetensors`, `tokenizer.json`, `stats.json`) plus `trainer_state.json` and
@@ -18,6 +22,7 @@
 //! times, TCL negatives and augmentations of (seed, step)), and cached values are pure functions
 //! of their frame, so `--resume` from a checkpoint continues bit for bit as if never stopped.
 
+pub mod args;
 pub mod cache;
 pub mod ema;
 pub mod feature_store;
@@ -25,6 +30,8 @@ pub mod lead_weight;
 pub mod optim;
 pub mod params;
 pub mod replay;
+pub mod report;
+pub mod run_state;
 pub mod scene;
 pub mod stages;
 
@@ -49,13 +56,12 @@ use params::Params;
 use scene::{MemoryProbe, MEMORY_PROBE_PREFIX};
 use stages::{is_trainable, StageInputs, StageModel};
 
-/// `trainer_state.json` in the output directory.
-pub const TRAINER_STATE_FILE: &str = "trainer_state.json";
-/// `optimizer.safetensors` in the output directory.
-pub const OPTIMIZER_FILE: &str = "optimizer.safetensors";
-/// `training_weights.safetensors` in the output directory of a `--ema-decay` run: the weights the
-/// optimizer steps (the checkpoint's `model.safetensors` holds their average).
-pub const TRAINING_WEIGHTS_FILE: &str = "training_weights.safetensors";
+pub use args::TrainArgs;
+pub use report::{PhaseTimes, TrainReport};
+use run_state::check_resume;
+pub use run_state::{
+    RunConfig, StepLog, TrainerState, OPTIMIZER_FILE, TRAINER_STATE_FILE, TRAINING_WEIGHTS_FILE,
+};
 
 /// A training stage (DESIGN §2, "Training stages").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
@@ -180,349 +186,6 @@ pub enum TrainError {
 impl From<String> for TrainError {
     fn from(message: String) -> Self {
         TrainError::Invalid(message)
-    }
-}
-
-/// Flags of `hamlet train <stage>`. Options left unset take their value from
-/// `trainer_state.json` when resuming, and the documented default otherwise.
-#[derive(Debug, Clone, clap::Args)]
-pub struct TrainArgs {
-    /// LeRobot v2.1 dataset directories, comma-separated (one task each, or more).
-    #[arg(
-        long,
-        env = "HAMLET_TRAIN_DATA",
-        value_delimiter = ',',
-        required = true
-    )]
-    pub data: Vec<PathBuf>,
-    /// Oversampling: how many times each --data directory's frames (TCL: anchors) enter one
-    /// pass, comma-separated in --data's order, e.g. `1,1,3` to weight a third dataset (the
-    /// newest DAgger round) three times [default: 1 each].
-    #[arg(
-        long,
-        env = "HAMLET_TRAIN_DATA_REPEAT",
-        value_delimiter = ',',
-        value_name = "R,…"
-    )]
-    pub data_repeat: Vec<u32>,
-    /// Output checkpoint directory; also holds trainer_state.json and optimizer.safetensors.
-    #[arg(long, env = "HAMLET_TRAIN_OUT")]
-    pub out: PathBuf,
-    /// Checkpoint to start from (required for tcl, hamlet and multiframe).
-    #[arg(long, env = "HAMLET_TRAIN_INIT")]
-    pub init: Option<PathBuf>,
-    /// Model configuration of a base run without --init: `tiny` (hamlet-tiny) or a config.json.
-    #[arg(long, env = "HAMLET_TRAIN_CONFIG", default_value = "tiny")]
-    pub config: String,
-    /// scene and base with --init: keep the init checkpoint's normalization (`stats.json`)
-    /// instead of computing it from --data. For fine-tuning a trained policy on other data: its
-    /// action head and memory were trained on the init's normalization, and every later stage
-    /// inherits this one. (tcl, hamlet and multiframe always keep the init's.)
-    #[arg(long, env = "HAMLET_TRAIN_KEEP_STATS")]
-    pub keep_stats: bool,
-    /// Optimizer steps in total [default: 2000].
-    #[arg(long, env = "HAMLET_TRAIN_STEPS")]
-    pub steps: Option<u64>,
-    /// Samples (TCL: anchors) per step [default: 16].
-    #[arg(long, env = "HAMLET_TRAIN_BATCH")]
-    pub batch: Option<usize>,
-    /// Peak learning rate [default: 1e-4].
-    #[arg(long, env = "HAMLET_TRAIN_LR")]
-    pub lr: Option<f64>,
-    /// Seed of the initialisation, batch order, noise and augmentations [default: 0].
-    #[arg(long, env = "HAMLET_TRAIN_SEED")]
-    pub seed: Option<u64>,
-    /// AdamW weight decay [default: 1e-5].
-    #[arg(long, env = "HAMLET_TRAIN_WEIGHT_DECAY")]
-    pub weight_decay: Option<f64>,
-    /// Fraction of the steps spent warming the learning rate up [default: 0.05].
-    #[arg(long, env = "HAMLET_TRAIN_WARMUP_RATIO")]
-    pub warmup_ratio: Option<f64>,
-    /// Clip the global gradient norm to this (0: no clipping) [default: 1.0].
-    #[arg(long, env = "HAMLET_TRAIN_MAX_GRAD_NORM")]
-    pub max_grad_norm: Option<f64>,
-    /// Checkpoints hold an exponential moving average of the trained weights with this decay
-    /// (e.g. 0.999: about the last 1000 steps), warmed up as min(D, (1+n)/(10+n)) after n
-    /// updates; the stepped weights are kept in training_weights.safetensors for --resume
-    /// [default: 0, off: checkpoints hold the stepped weights].
-    #[arg(long, env = "HAMLET_TRAIN_EMA_DECAY", value_name = "D")]
-    pub ema_decay: Option<f64>,
-    /// T, steps of history (hamlet and multiframe) [default: the checkpoint's].
-    #[arg(long, env = "HAMLET_TRAIN_HISTORY")]
-    pub history: Option<usize>,
-    /// Steps between two history frames (hamlet and multiframe); stored in the checkpoint's
-    /// `hamlet.history_stride`, so serving keeps it (`--actions-per-call` must divide it)
-    /// [default: the checkpoint's, else the action horizon].
-    #[arg(long, env = "HAMLET_TRAIN_HISTORY_STRIDE")]
-    pub history_stride: Option<usize>,
-    /// Write a checkpoint every N steps (0: only at the end).
-    #[arg(long, env = "HAMLET_TRAIN_CHECKPOINT_EVERY", default_value_t = 500)]
-    pub checkpoint_every: u64,
-    /// Also keep every checkpoint written (the periodic ones and the last) as a servable copy in
-    /// OUT/step-NNNNNN (no optimizer state): the loss does not tell which step is best in
-    /// closed loop, so the steps can be evaluated side by side.
-    #[arg(long, env = "HAMLET_TRAIN_KEEP_CHECKPOINTS")]
-    pub keep_checkpoints: bool,
-    /// Stop with a checkpoint once this many steps are done, as if interrupted (continue with
-    /// --resume).
-    #[arg(long, env = "HAMLET_TRAIN_STOP_AT")]
-    pub stop_at: Option<u64>,
-    /// Continue the run saved in --out (starts afresh if there is none).
-    #[arg(long, env = "HAMLET_TRAIN_RESUME")]
-    pub resume: bool,
-    /// Also freeze every tensor whose name starts with one of these prefixes, comma-separated
-    /// (e.g. `backbone.` trains only the action head, as GR00T N1.5 fine-tunes with its VLM
-    /// frozen).
-    #[arg(long, env = "HAMLET_TRAIN_FREEZE", value_delimiter = ',')]
-    pub freeze: Vec<String>,
-    /// Probability, per sample, of hiding the proprioceptive state from the model (flow-matching
-    /// stages): the state becomes zeros after normalization, the data's mean. Makes the images
-    /// the only source of where to go on those samples [default: 0].
-    #[arg(long, env = "HAMLET_TRAIN_STATE_DROPOUT")]
-    pub state_dropout: Option<f64>,
-    /// Flow-matching stages: the first N actions of every chunk weigh W times the others in the
-    /// loss (weights scaled to a mean of 1), e.g. 4:3 for a policy served
-    /// `--actions-per-call 4`, which executes only those [default: off, every action alike].
-    #[arg(long, env = "HAMLET_TRAIN_LEAD_WEIGHT", value_name = "N:W")]
-    pub lead_weight: Option<LeadWeight>,
-    /// scene (and hamlet with --memory-probe): also regress every object's and site's offset
-    /// from the gripper (the scene vector's `P.x`, `P.y` minus the state's `x`, `y`), clipped to
-    /// ±R table units: the near field the wrist camera shows, which a grasp needs to within
-    /// 0.025 [default: 0, off].
-    #[arg(long, env = "HAMLET_TRAIN_GRIPPER_OFFSETS", value_name = "R")]
-    pub gripper_offsets: Option<f64>,
-    /// hamlet: also train a linear read-out of the memory's output for the current step
-    /// (`memory_probe.`) to the scene target of `hamlet train scene` (the scene vector, the
-    /// gripper state and, with --gripper-offsets, the offsets), its mean squared error in
-    /// normalized units weighing W beside the flow-matching loss. The memory then has to carry
-    /// where things are when the current frame hides them (a cube under the cup it is carried
-    /// over). Training only: the probe is saved with the checkpoint and never served
-    /// [default: 0, off].
-    #[arg(long, env = "HAMLET_TRAIN_MEMORY_PROBE", value_name = "W")]
-    pub memory_probe: Option<f64>,
-    /// Dtype of the frozen backbone's per-frame outputs cached by the hamlet stage and by base
-    /// with `--freeze backbone.`: f16 or bf16 halve the cache, the run's largest memory use
-    /// (about 25 KB per frame in f32 for hamlet-tiny) [default: f32].
-    #[arg(long, env = "HAMLET_TRAIN_CACHE_DTYPE", value_enum)]
-    pub cache_dtype: Option<CacheDtype>,
-    /// Directory keeping the frozen backbone's per-frame outputs between runs (hamlet, and base
-    /// with `--freeze backbone.`): a later run over the same frames, backbone, tokenizer and
-    /// cache dtype reads them instead of computing them. Not part of the run's configuration:
-    /// a run gives the same result bit for bit with or without it.
-    #[arg(long, env = "HAMLET_TRAIN_FEATURE_CACHE")]
-    pub feature_cache: Option<PathBuf>,
-    /// Compute threads (default: candle's, RAYON_NUM_THREADS / CANDLE_NUM_THREADS or the core
-    /// count). On a busy machine 1 can be faster: candle's element-wise pool spin-waits.
-    #[arg(long, env = "HAMLET_TRAIN_THREADS")]
-    pub threads: Option<usize>,
-    /// No progress bar (it is also hidden when stderr is not a terminal).
-    #[arg(long, env = "HAMLET_TRAIN_NO_PROGRESS")]
-    pub no_progress: bool,
-}
-
-impl TrainArgs {
-    /// Defaults for everything but the data and the output directory.
-    pub fn new(data: Vec<PathBuf>, out: PathBuf) -> Self {
-        TrainArgs {
-            data,
-            data_repeat: Vec::new(),
-            out,
-            init: None,
-            config: "tiny".into(),
-            keep_stats: false,
-            steps: None,
-            batch: None,
-            lr: None,
-            seed: None,
-            weight_decay: None,
-            warmup_ratio: None,
-            max_grad_norm: None,
-            ema_decay: None,
-            history: None,
-            history_stride: None,
-            checkpoint_every: 500,
-            keep_checkpoints: false,
-            stop_at: None,
-            resume: false,
-            freeze: Vec::new(),
-            state_dropout: None,
-            lead_weight: None,
-            gripper_offsets: None,
-            memory_probe: None,
-            cache_dtype: None,
-            feature_cache: None,
-            threads: None,
-            no_progress: false,
-        }
-    }
-}
-
-/// Hyper-parameters a run is fixed to; stored in `trainer_state.json` and checked on resume.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunConfig {
-    pub stage: Stage,
-    pub total_steps: u64,
-    pub batch: usize,
-    pub lr: f64,
-    pub seed: u64,
-    pub warmup_ratio: f64,
-    pub max_grad_norm: f64,
-    pub adamw: AdamWConfig,
-    pub history_length: usize,
-    /// `--history-stride` as resolved (absent: the action horizon; runs saved before it existed
-    /// had that).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub history_stride: Option<usize>,
-    pub data: Vec<PathBuf>,
-    /// `--data-repeat`, one count per `data` entry (empty: 1 each; runs saved before it existed
-    /// had none).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub data_repeat: Vec<u32>,
-    pub init: Option<PathBuf>,
-    /// Name prefixes frozen on top of the stage's own choice (`--freeze`).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub freeze: Vec<String>,
-    /// `--state-dropout` (0 when absent: runs saved before it existed had none).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub state_dropout: f64,
-    /// `--lead-weight` (absent: off; runs saved before it existed had none).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lead_weight: Option<LeadWeight>,
-    /// `--gripper-offsets` (0 when absent: runs saved before it existed had none).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub gripper_offsets: f64,
-    /// `--memory-probe` (0 when absent: runs saved before it existed had none).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub memory_probe: f64,
-    /// `--cache-dtype` (f32 when absent: runs saved before it existed cached in f32).
-    #[serde(default, skip_serializing_if = "CacheDtype::is_f32")]
-    pub cache_dtype: CacheDtype,
-    /// `--ema-decay` (0 when absent: off; runs saved before it existed had none).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub ema_decay: f64,
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
-}
-
-/// One step of the loss history.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StepLog {
-    pub step: u64,
-    pub loss: f64,
-    pub lr: f64,
-    pub grad_norm: f64,
-    /// Stage-specific numbers (TCL: `pos_sim`, `neg_sim`, `accuracy`).
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub metrics: BTreeMap<String, f64>,
-}
-
-/// `trainer_state.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainerState {
-    pub run: RunConfig,
-    /// Steps done (the next step to run).
-    pub step: u64,
-    pub log: Vec<StepLog>,
-}
-
-impl TrainerState {
-    pub fn load(dir: &Path) -> Result<Self, TrainError> {
-        let path = dir.join(TRAINER_STATE_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|cause| TrainError::Io {
-            path: path.clone(),
-            cause,
-        })?;
-        serde_json::from_str(&text).map_err(|e| TrainError::State {
-            path,
-            message: format!("not a trainer state: {e}"),
-        })
-    }
-}
-
-/// Seconds per phase of the training steps, summed over the run.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct PhaseTimes {
-    pub forward: f64,
-    pub backward: f64,
-    pub optimizer: f64,
-}
-
-/// What a finished (or stopped) run reports.
-#[derive(Debug, Clone)]
-pub struct TrainReport {
-    pub stage: Stage,
-    pub out: PathBuf,
-    /// Steps done in total, and in this process.
-    pub steps: u64,
-    pub steps_this_run: u64,
-    pub total_steps: u64,
-    pub seconds: f64,
-    /// Mean loss of the first and the last ten steps of the whole run.
-    pub first_loss: f64,
-    pub last_loss: f64,
-    pub trainable_parameters: usize,
-    /// Frames that went through the frozen backbone into the cache (hamlet, tcl).
-    pub cached_frames: usize,
-    /// Seconds of `seconds` spent filling that cache (a one-off cost per frame).
-    pub cache_seconds: f64,
-    /// Of `cached_frames`, those read from `--feature-cache` instead of computed.
-    pub stored_frames: usize,
-    /// Where the steps' time went (forward includes data loading and the cache fill).
-    pub phases: PhaseTimes,
-    pub memory_mode: MemoryMode,
-}
-
-impl TrainReport {
-    pub fn steps_per_second(&self) -> f64 {
-        if self.seconds > 0.0 {
-            self.steps_this_run as f64 / self.seconds
-        } else {
-            0.0
-        }
-    }
-
-    /// Steps per second leaving out the time spent filling the cache: the rate once every
-    /// frame is cached.
-    pub fn steady_steps_per_second(&self) -> f64 {
-        let busy = self.seconds - self.cache_seconds;
-        if busy > 0.0 {
-            self.steps_this_run as f64 / busy
-        } else {
-            0.0
-        }
-    }
-
-    pub fn summary(&self) -> String {
-        let cache = if self.cached_frames > 0 {
-            format!(
-                "; {} frames cached in {:.1} s ({} read from the feature cache; {:.2} steps/s without it)",
-                self.cached_frames,
-                self.cache_seconds,
-                self.stored_frames,
-                self.steady_steps_per_second()
-            )
-        } else {
-            String::new()
-        };
-        format!(
-            "trained {} for {} of {} steps ({} this run, {:.2} steps/s, {:.0} s: forward {:.1} s, backward {:.1} s, optimizer {:.1} s): loss {:.4} → {:.4}; {} trainable parameters{cache}; checkpoint {} ({})",
-            self.stage,
-            self.steps,
-            self.total_steps,
-            self.steps_this_run,
-            self.steps_per_second(),
-            self.seconds,
-            self.phases.forward,
-            self.phases.backward,
-            self.phases.optimizer,
-            self.first_loss,
-            self.last_loss,
-            self.trainable_parameters,
-            self.out.display(),
-            self.memory_mode,
-        )
     }
 }
 
@@ -1370,138 +1033,6 @@ fn fill_missing_tensors(
     );
     ckpt.tensors.extend(made);
     Ok(())
-}
-
-/// On resume, flags given explicitly must agree with the saved run.
-fn check_resume(
-    stage: Stage,
-    args: &TrainArgs,
-    run: &RunConfig,
-    path: &Path,
-) -> Result<(), TrainError> {
-    let mut conflicts = Vec::new();
-    if stage != run.stage {
-        conflicts.push(format!("stage {stage} (saved: {})", run.stage));
-    }
-    let mut check = |name: &str, given: Option<String>, saved: String| {
-        if let Some(g) = given {
-            if g != saved {
-                conflicts.push(format!("--{name} {g} (saved: {saved})"));
-            }
-        }
-    };
-    check(
-        "steps",
-        args.steps.map(|v| v.to_string()),
-        run.total_steps.to_string(),
-    );
-    check(
-        "batch",
-        args.batch.map(|v| v.max(1).to_string()),
-        run.batch.to_string(),
-    );
-    check("lr", args.lr.map(|v| v.to_string()), run.lr.to_string());
-    check(
-        "seed",
-        args.seed.map(|v| v.to_string()),
-        run.seed.to_string(),
-    );
-    check(
-        "weight-decay",
-        args.weight_decay.map(|v| v.to_string()),
-        run.adamw.weight_decay.to_string(),
-    );
-    check(
-        "warmup-ratio",
-        args.warmup_ratio.map(|v| v.to_string()),
-        run.warmup_ratio.to_string(),
-    );
-    check(
-        "max-grad-norm",
-        args.max_grad_norm.map(|v| v.to_string()),
-        run.max_grad_norm.to_string(),
-    );
-    check(
-        "freeze",
-        (!args.freeze.is_empty()).then(|| args.freeze.join(",")),
-        run.freeze.join(","),
-    );
-    check(
-        "state-dropout",
-        args.state_dropout.map(|v| v.to_string()),
-        run.state_dropout.to_string(),
-    );
-    check(
-        "lead-weight",
-        args.lead_weight.map(|lw| lw.to_string()),
-        run.lead_weight
-            .map_or("off".to_string(), |lw| lw.to_string()),
-    );
-    check(
-        "gripper-offsets",
-        args.gripper_offsets.map(|v| v.to_string()),
-        run.gripper_offsets.to_string(),
-    );
-    check(
-        "memory-probe",
-        args.memory_probe.map(|v| v.to_string()),
-        run.memory_probe.to_string(),
-    );
-    check(
-        "ema-decay",
-        args.ema_decay.map(|v| v.to_string()),
-        run.ema_decay.to_string(),
-    );
-    check(
-        "cache-dtype",
-        args.cache_dtype.map(|v| v.to_string()),
-        run.cache_dtype.to_string(),
-    );
-    // Compared as checked_data_repeat stores it: all ones is the plain run.
-    let show_repeat = |r: &[u32]| {
-        if r.iter().all(|&c| c == 1) {
-            "1 each".to_string()
-        } else {
-            r.iter().map(u32::to_string).collect::<Vec<_>>().join(",")
-        }
-    };
-    check(
-        "data-repeat",
-        (!args.data_repeat.is_empty()).then(|| show_repeat(&args.data_repeat)),
-        show_repeat(&run.data_repeat),
-    );
-    if stage.uses_history() {
-        check(
-            "history",
-            args.history.map(|v| v.to_string()),
-            run.history_length.to_string(),
-        );
-        let show_stride =
-            |s: Option<usize>| s.map_or("the action horizon".into(), |k| k.to_string());
-        check(
-            "history-stride",
-            args.history_stride.map(|k| show_stride(Some(k))),
-            show_stride(run.history_stride),
-        );
-    }
-    if args.data != run.data {
-        tracing::warn!(
-            "resuming with --data {:?} where the run was started with {:?}: batches will differ",
-            args.data,
-            run.data
-        );
-    }
-    if conflicts.is_empty() {
-        Ok(())
-    } else {
-        Err(TrainError::State {
-            path: path.to_path_buf(),
-            message: format!(
-                "cannot resume with different settings: {}",
-                conflicts.join(", ")
-            ),
-        })
-    }
 }
 
 /// Step → batch: epoch e = step / batches-per-epoch is [`MultiDataset::epoch_batches`]'s order
