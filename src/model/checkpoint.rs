@@ -625,10 +625,11 @@ mod tests {
                 "the built-in tokenizer cannot encode {text:?}"
             );
         }
-        // Trained statistics, not the identity of a fresh init: the sim's x lies in (0, 1).
+        // Trained statistics, not the identity of a fresh init ([-1, 1]): the sim clips the
+        // gripper's x to [0, 1], and the training data reaches both edges.
         let (lo, hi) = (ckpt.stats.state.min[0], ckpt.stats.state.max[0]);
         assert!(
-            0.0 < lo && lo < hi && hi < 1.0,
+            0.0 <= lo && lo < hi && hi <= 1.0,
             "state x range [{lo}, {hi}]"
         );
         // The serving settings its results were measured with (README, Results).
