@@ -883,6 +883,51 @@ fn state_dropout_changes_what_the_model_sees_and_is_part_of_the_run() {
     );
 }
 
+/// `--hold-dims` is stored in the run config, must match on resume, and a dimension the
+/// model's actions do not have is refused with the flag, the dimension and the width named.
+/// (What it does to a sample's padded rows is the sampler's unit test.)
+#[test]
+fn hold_dims_are_part_of_the_run_and_checked_against_the_action_width() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let run = |name: &str, dims: Vec<usize>| -> Result<PathBuf, String> {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 2, 6, 1e-3);
+        a.init = Some(init.clone());
+        a.hold_dims = dims;
+        a.checkpoint_every = 0;
+        train(Stage::Base, &a).map_err(|e| e.to_string())?;
+        Ok(out)
+    };
+    let held = run("held", vec![0, 1, 2]).expect("hold x, y, z");
+    assert_eq!(
+        TrainerState::load(&held).expect("state").run.hold_dims,
+        vec![0, 1, 2]
+    );
+
+    let mut resume = args(&data, held, 2, 6, 1e-3);
+    resume.init = Some(init.clone());
+    resume.resume = true;
+    resume.hold_dims = vec![0];
+    let err = train(Stage::Base, &resume)
+        .expect_err("other hold dims on resume")
+        .to_string();
+    assert!(err.contains("hold-dims"), "{err}");
+
+    let width = Checkpoint::load(&init)
+        .expect("init")
+        .config
+        .embodiment
+        .action_dim;
+    let err = run("bad", vec![width]).expect_err("a dimension past the width");
+    assert!(
+        err.contains(&format!("--hold-dims {width}"))
+            && err.contains(&format!("{width} dimensions")),
+        "{err}"
+    );
+}
+
 /// `--lead-weight N:W` reweighs the flow-matching loss by chunk position: W = 1 is the plain run
 /// bit for bit, another W changes step 0's loss, the choice is stored in the run config and must
 /// match on resume, and a lead longer than the chunk or a stage without an action head is refused.

@@ -9,8 +9,11 @@
 //!   inference call executes k actions), clamped at 0 — the episode's first frame repeated, as
 //!   the server seeds a new episode's memory by repeating its first moment output.
 //! - Action target: actions i … i+k−1; past the episode's end the last action is repeated and
-//!   the padded rows are flagged in [`Sample::action_is_pad`] (the recorder's last action holds
-//!   the robot still, so repeating it is a valid target, and the flag lets a loss mask it).
+//!   the padded rows are flagged in [`Sample::action_is_pad`]. Repeating it holds the robot
+//!   still where actions are poses; where some dimensions are rates (the simulator's recorder
+//!   stops at the success step, whose last action still moves at full speed) the dimensions in
+//!   [`SampleConfig::pad_hold_dims`] are 0 in those rows instead: the robot stays where the
+//!   demonstration ended.
 //! - TCL: anchor = a frame, positive = the same frame augmented (each camera independently),
 //!   hard negative = a frame of the same episode at |Δt| ≥ k, uniform among all valid ones.
 //!   Frames with no valid negative (episodes shorter than k + 1) are not anchors.
@@ -56,6 +59,10 @@ pub struct SampleConfig {
     pub action_horizon: usize,
     /// Minimum |Δt| between a TCL anchor and its hard negative (DESIGN: the action horizon).
     pub negative_min_gap: usize,
+    /// Action dimensions set to 0 in the rows past an episode's end instead of repeating its
+    /// last action (`train --hold-dims`): for rate actions (a velocity), where repeating the
+    /// last step keeps the robot moving past the pose the demonstration ended on.
+    pub pad_hold_dims: Vec<usize>,
 }
 
 impl SampleConfig {
@@ -69,6 +76,7 @@ impl SampleConfig {
             history_stride: cfg.history_spacing(),
             action_horizon: k,
             negative_min_gap: k,
+            pad_hold_dims: Vec::new(),
         }
     }
 }
@@ -376,16 +384,23 @@ impl MultiDataset {
             .map(|frame| FrameRef { frame, ..at })
             .collect();
         let (rows, action_is_pad) = action_rows(at.frame, self.cfg.action_horizon, ep.len());
+        let mut actions: Vec<f32> = rows
+            .iter()
+            .flat_map(|&r| ep.action(r).iter().copied())
+            .collect();
+        let width = self.cfg.action_dim;
+        for (row, _) in action_is_pad.iter().enumerate().filter(|(_, pad)| **pad) {
+            for &dim in &self.cfg.pad_hold_dims {
+                actions[row * width + dim] = 0.0;
+            }
+        }
         Ok(Sample {
             at,
             instruction: d.instruction(at.episode, at.frame).to_string(),
             frames,
             images: Vec::new(),
             state: ep.state(at.frame).to_vec(),
-            actions: rows
-                .iter()
-                .flat_map(|&r| ep.action(r).iter().copied())
-                .collect(),
+            actions,
             action_is_pad,
         })
     }
@@ -551,6 +566,32 @@ mod tests {
         let (rows, pad) = action_rows(0, 16, 40);
         assert_eq!(rows, (0..16).collect::<Vec<_>>());
         assert!(pad.iter().all(|p| !p));
+    }
+
+    #[test]
+    fn hold_dims_are_zero_past_the_episode_end_and_the_rest_repeats() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = dataset(tmp.path(), "pick the cube", &[40], 1.0);
+        let mut cfg = tiny_cfg();
+        cfg.pad_hold_dims = vec![0];
+        let m = MultiDataset::new(vec![d], cfg).unwrap();
+        let s = m
+            .sample_without_images(FrameRef {
+                dataset: 0,
+                episode: 0,
+                frame: 35,
+            })
+            .unwrap();
+        let rows: Vec<&[f32]> = s.actions.chunks(4).collect();
+        // frames 35 … 39 are the episode's own actions, untouched
+        for (j, row) in rows[..5].iter().enumerate() {
+            assert_eq!(*row, [35.5 + j as f32, 1.0, 0.0, 0.0], "row {j}");
+        }
+        // past the end: the held dimension is 0, the others repeat frame 39's action
+        for (j, row) in rows[5..].iter().enumerate() {
+            assert_eq!(*row, [0.0, 1.0, 0.0, 0.0], "padded row {}", j + 5);
+        }
+        assert!(s.action_is_pad[5..].iter().all(|p| *p) && !s.action_is_pad[4]);
     }
 
     #[test]

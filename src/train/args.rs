@@ -102,6 +102,19 @@ pub struct TrainArgs {
     /// the only source of where to go on those samples [default: 0].
     #[arg(long, env = "HAMLET_TRAIN_STATE_DROPOUT")]
     pub state_dropout: Option<f64>,
+    /// Flow-matching stages: action dimensions that are rates (a velocity, e.g. `0,1,2` for the
+    /// simulator's x, y, z), comma-separated. In the rows of a chunk that run past an episode's
+    /// end they are 0 instead of the last action repeated, so the target holds the robot where
+    /// the demonstration ended rather than moving on at its last step's speed; the other
+    /// dimensions (the gripper command) repeat the last action [default: none, every dimension
+    /// repeats, right for pose actions].
+    #[arg(
+        long,
+        env = "HAMLET_TRAIN_HOLD_DIMS",
+        value_delimiter = ',',
+        value_name = "D,…"
+    )]
+    pub hold_dims: Vec<usize>,
     /// Flow-matching stages: the first N actions of every chunk weigh W times the others in the
     /// loss (weights scaled to a mean of 1), e.g. 4:3 for a policy served
     /// `--actions-per-call 4`, which executes only those [default: off, every action alike].
@@ -168,6 +181,7 @@ impl TrainArgs {
             resume: false,
             freeze: Vec::new(),
             state_dropout: None,
+            hold_dims: Vec::new(),
             lead_weight: None,
             gripper_offsets: None,
             memory_probe: None,

@@ -227,6 +227,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         Feeding {
             seed: run.seed,
             state_dropout: run.state_dropout,
+            hold_dims: run.hold_dims.clone(),
             lead_weight: run.lead_weight,
             gripper_offsets: run.gripper_offsets,
             memory_probe: run.memory_probe,
@@ -567,6 +568,7 @@ fn attach_feature_store(
 struct Feeding {
     seed: u64,
     state_dropout: f64,
+    hold_dims: Vec<usize>,
     lead_weight: Option<LeadWeight>,
     gripper_offsets: f64,
     memory_probe: f64,
@@ -592,6 +594,7 @@ fn prepare(
     let Feeding {
         seed,
         state_dropout,
+        hold_dims,
         lead_weight,
         gripper_offsets,
         memory_probe,
@@ -626,6 +629,14 @@ fn prepare(
     if !stage.uses_history() {
         sample_cfg.history_length = 1;
     }
+    if let Some(&dim) = hold_dims.iter().find(|&&d| d >= sample_cfg.action_dim) {
+        return Err(TrainError::Invalid(format!(
+            "--hold-dims {dim}: the model's actions have {} dimensions (0 … {})",
+            sample_cfg.action_dim,
+            sample_cfg.action_dim - 1
+        )));
+    }
+    sample_cfg.pad_hold_dims = hold_dims;
     let scene = if stage == Stage::Scene {
         let mut targets = scene::SceneTargets::from_datasets(&datasets, gripper_offsets as f32)?;
         match &ckpt.stats.scene_target {
@@ -716,7 +727,8 @@ pub fn evaluate(
         Feeding {
             seed,
             state_dropout: 0.0, // the loss as served: the state always given
-            lead_weight: None,  // and every action of the chunk alike
+            hold_dims: Vec::new(),
+            lead_weight: None, // and every action of the chunk alike
             gripper_offsets,
             memory_probe,
             cache_dtype: CacheDtype::F32,
@@ -861,6 +873,7 @@ fn fresh_run(
         init: args.init.clone(),
         freeze: args.freeze.clone(),
         state_dropout: args.state_dropout.unwrap_or(0.0),
+        hold_dims: args.hold_dims.clone(),
         lead_weight: args.lead_weight,
         gripper_offsets,
         memory_probe,

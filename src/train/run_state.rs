@@ -46,6 +46,9 @@ pub struct RunConfig {
     /// `--state-dropout` (0 when absent: runs saved before it existed had none).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub state_dropout: f64,
+    /// `--hold-dims` (empty when absent: runs saved before it existed repeated every dimension).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub hold_dims: Vec<usize>,
     /// `--lead-weight` (absent: off; runs saved before it existed had none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lead_weight: Option<LeadWeight>,
@@ -160,6 +163,18 @@ pub(super) fn check_resume(
         "state-dropout",
         args.state_dropout.map(|v| v.to_string()),
         run.state_dropout.to_string(),
+    );
+    let show_dims = |d: &[usize]| {
+        if d.is_empty() {
+            "none".to_string()
+        } else {
+            d.iter().map(usize::to_string).collect::<Vec<_>>().join(",")
+        }
+    };
+    check(
+        "hold-dims",
+        (!args.hold_dims.is_empty()).then(|| show_dims(&args.hold_dims)),
+        show_dims(&run.hold_dims),
     );
     check(
         "lead-weight",
