@@ -12,9 +12,10 @@
 //! negatives and augmentations in [`MultiDataset::tcl_batch`], batch order in the trainer.
 //!
 //! Padded action rows (past an episode's end, flagged in `Sample::action_is_pad`) are kept in the
-//! loss as the data layer fills them: the episode's last action repeated, which holds the robot
-//! still and is a valid target — the same choice as GR00T, whose loss masks action *dimensions*
-//! beyond the embodiment's width, never time steps.
+//! loss as the data layer fills them: the episode's last action repeated (which holds the robot
+//! still where actions are poses), with `--hold-dims` rate dimensions 0 instead (which holds it
+//! still where they are velocities) — the same choice as GR00T, whose loss masks action
+//! *dimensions* beyond the embodiment's width, never time steps.
 
 use std::collections::{BTreeMap, HashMap};
 
