@@ -172,6 +172,7 @@ def rollout_expert(
     place_jitter: float = 0.0,
     place_miss_rate: float = 0.0,
     waypoint_offset: float = WAYPOINT_OFFSET,
+    settle: int = 0,
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -207,6 +208,12 @@ def rollout_expert(
 
     ``waypoint_offset``: the expert's largest lateral detour on a transit (see
     :class:`hamlet_sim.expert.ScriptedExpert`); 0: straight transits.
+
+    ``settle`` > 0: after a success the expert goes on for that many more steps, recorded like
+    the others: it finishes its last move (Pick-and-Place: onto the exact ready pose, which the
+    task counts as reached 0.03 away, about one full-speed step short) and then holds still.
+    Without it an episode ends on the success step, whose action still moves at full speed, so
+    no frame shows the gripper at the pose it was going to (session 40).
     """
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset)
@@ -280,6 +287,13 @@ def rollout_expert(
         if feedback is not None and held_before is not None and w.held is None:
             feedback = None  # released: the scripted expert opens fully, waits and retreats
             expert.skip_to_release()
+    if info.get("success"):
+        for _ in range(settle):
+            a = expert(obs)
+            observations.append(obs)
+            scenes.append(env.unwrapped.scene_state())
+            actions.append(a)
+            obs, _, _, _, info = env.step(a)
     return observations, actions, info, scenes
 
 
@@ -319,6 +333,7 @@ def record(
     place_jitter: float = 0.0,
     place_miss_rate: float = 0.0,
     waypoint_offset: float = WAYPOINT_OFFSET,
+    settle: int = 0,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -329,8 +344,8 @@ def record(
     pose to the first object, where the state is the same in every episode and only the images
     tell where to go); used to oversample that phase in training.
 
-    ``action_noise``, ``miss_rate``, ``place_jitter``, ``place_miss_rate`` and
-    ``waypoint_offset``: see :func:`rollout_expert`.
+    ``action_noise``, ``miss_rate``, ``place_jitter``, ``place_miss_rate``,
+    ``waypoint_offset`` and ``settle``: see :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
@@ -344,6 +359,8 @@ def record(
         raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on its pad), got {place_jitter}")
     if not 0.0 <= waypoint_offset <= MAX_WAYPOINT_OFFSET:
         raise ValueError(f"waypoint_offset must be in [0, {MAX_WAYPOINT_OFFSET}] (table units), got {waypoint_offset}")
+    if settle < 0:
+        raise ValueError(f"settle must be at least 0 (steps after the success), got {settle}")
     writer = DatasetWriter(out, task, overwrite=overwrite)
     env = make(writer.task)
     attempt = seed
@@ -357,7 +374,7 @@ def record(
                 + (f" (is --action-noise {action_noise} too large?)" if action_noise > 0 else "")
             )
         observations, actions, info, scenes = rollout_expert(
-            env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate, waypoint_offset
+            env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate, waypoint_offset, settle=settle
         )
         attempt += 1
         if not info["success"]:
@@ -529,6 +546,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"at most {MAX_WAYPOINT_OFFSET}; default {WAYPOINT_OFFSET}; 0: straight transits, the rest "
         "of each seed's episode unchanged)",
     )
+    p.add_argument(
+        "--settle",
+        type=int,
+        default=0,
+        metavar="N",
+        help="after the success step, record N more steps of the expert finishing its last move "
+        "(Pick-and-Place: onto the exact ready pose) and holding still (default 0: end on the "
+        "success step, still moving)",
+    )
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error("--episodes must be at least 1")
@@ -544,6 +570,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error(f"--place-jitter must be in [0, {MAX_PLACE_JITTER}]")
     if not 0.0 <= args.waypoint_offset <= MAX_WAYPOINT_OFFSET:
         p.error(f"--waypoint-offset must be in [0, {MAX_WAYPOINT_OFFSET}]")
+    if args.settle < 0:
+        p.error("--settle must be at least 0")
     try:
         info = record(
             args.task,
@@ -558,6 +586,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             place_jitter=args.place_jitter,
             place_miss_rate=args.place_miss_rate,
             waypoint_offset=args.waypoint_offset,
+            settle=args.settle,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

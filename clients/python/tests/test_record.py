@@ -315,6 +315,9 @@ def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureF
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--waypoint-offset", "-0.01"])
     assert "--waypoint-offset must be in [0, 0.2]" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--settle", "-1"])
+    assert "--settle must be at least 0" in capsys.readouterr().err
 
 
 def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -324,7 +327,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 
@@ -332,3 +335,24 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
     assert main(["--task", TASK, "--episodes", "3", "--seed", "5", "--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert calls == list(range(5, 15))  # max(10, episodes) seeds tried
     assert "the expert failed on 10 of 10 seeds from 5" in capsys.readouterr().err
+
+
+def test_settle_goes_on_to_the_exact_ready_pose_and_holds() -> None:
+    """--settle N: the same episode, then N more recorded steps that end on the ready pose itself
+    (the task counts it reached 0.03 away) with the gripper still; the success stays."""
+    from hamlet_sim.record import rollout_expert
+    from hamlet_sim.world import READY_POSE, snap
+
+    env = make("PickPlaceTwice")
+    obs0, act0, info0, _ = rollout_expert(env, 3)
+    obs1, act1, info1, scenes1 = rollout_expert(env, 3, settle=20)
+    n = len(act0)
+    assert info0["success"] and info1["success"]
+    assert len(act1) == len(obs1) == len(scenes1) == n + 20
+    assert all(np.array_equal(a, b) for a, b in zip(act0, act1[:n]))
+    # the success step still moves (why the option exists); the settled steps end still, at the pose
+    assert np.any(act0[-1][:3] != 0.0)
+    assert np.array_equal(env.unwrapped.world.grip, snap(READY_POSE))  # the pose on the sim's grid
+    assert np.all(np.stack(act1[-5:])[:, :3] == 0.0)
+    assert not np.array_equal(obs1[n]["state"][:3], snap(READY_POSE))  # the first settled frame is short of it
+    env.close()
