@@ -883,8 +883,9 @@ fn state_dropout_changes_what_the_model_sees_and_is_part_of_the_run() {
     );
 }
 
-/// `--hold-dims` is stored in the run config, must match on resume, and a dimension the
-/// model's actions do not have is refused with the flag, the dimension and the width named.
+/// `--hold-dims` is stored in the run config, must match on resume, is refused by a stage without
+/// action targets (tcl), and a dimension the model's actions do not have is refused with the
+/// flag, the dimension and the width named.
 /// (What it does to a sample's padded rows is the sampler's unit test.)
 #[test]
 fn hold_dims_are_part_of_the_run_and_checked_against_the_action_width() {
@@ -926,6 +927,14 @@ fn hold_dims_are_part_of_the_run_and_checked_against_the_action_width() {
             && err.contains(&format!("{width} dimensions")),
         "{err}"
     );
+
+    let mut tcl = args(&data, tmp.path().join("tcl"), 2, 6, 1e-3);
+    tcl.init = Some(init.clone());
+    tcl.hold_dims = vec![0];
+    let err = train(Stage::Tcl, &tcl)
+        .expect_err("tcl has no action targets")
+        .to_string();
+    assert!(err.contains("--hold-dims") && err.contains("tcl"), "{err}");
 }
 
 /// `--lead-weight N:W` reweighs the flow-matching loss by chunk position: W = 1 is the plain run

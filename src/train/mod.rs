@@ -726,9 +726,9 @@ pub fn evaluate(
         datasets,
         Feeding {
             seed,
-            state_dropout: 0.0, // the loss as served: the state always given
-            hold_dims: Vec::new(),
-            lead_weight: None, // and every action of the chunk alike
+            state_dropout: 0.0,    // the loss as served: the state always given
+            hold_dims: Vec::new(), // the data's own padding
+            lead_weight: None,     // and every action of the chunk alike
             gripper_offsets,
             memory_probe,
             cache_dtype: CacheDtype::F32,
@@ -890,6 +890,12 @@ fn fresh_run(
         return Err(TrainError::Invalid(format!(
             "--lead-weight weighs the flow-matching loss; {stage} trains no action head (use it \
              with base, hamlet or multiframe)"
+        )));
+    }
+    if !run.hold_dims.is_empty() && matches!(stage, Stage::Scene | Stage::Tcl) {
+        return Err(TrainError::Invalid(format!(
+            "--hold-dims shapes the action targets; {stage} trains no action head (use it with \
+             base, hamlet or multiframe)"
         )));
     }
     if !(0.0..1.0).contains(&run.state_dropout) {
