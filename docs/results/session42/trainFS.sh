@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Session 42: `FS` = the built-in model's weights (LSM step 8000, here from its f16 files, the
+# only copy on a fresh machine) trained on for a short third schedule (session 39's LSMD
+# settings: 3000 steps, lr 3e-5, warm-up 5 %, cosine; the built-in model's loss and flags, as
+# session28/trainL.sh) on its data with every seeded Pick-and-Place set replaced by its settled
+# re-recording (session 41's record_settle_all.sh) and without the DAgger rounds r1–r3.
+# The question (sessions 40–41): the built-in model loses Twice on the way back to the ready
+# pose, passing 0.03–0.06 from it, mostly when the cube started on the right; its Pick-and-Place
+# demonstrations end on the 0.03 circle, still moving. Do demonstrations that all end on the
+# exact pose bring the return onto it? (Session 41's LSS added settled sets beside the old
+# ones, so both endings were in its data.) Data: record_fs.sh. Usage: [THREADS=N] trainFS.sh [extra args]
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+[ -x target/release/hamlet ] || { echo "needs target/release/hamlet (cargo build --release)" >&2; exit 1; }
+[ -f runs/data/s42/.fs-done ] || { echo "needs the data: docs/results/session42/record_fs.sh" >&2; exit 1; }
+INIT=runs/s42/builtin-f32
+[ -f $INIT/model.safetensors ] || target/release/hamlet model convert src/model/builtin --out $INIT --dtype f32 > /dev/null
+S=runs/data/s41/settle
+DATA=$(printf '%s\n' runs/data/s19/{clean,noisy}/{CoverAndStack,SwapCubes} runs/data/s19/pm/{a,b} \
+  runs/data/s20/pm/SwapCubes runs/data/s38/gm/{CoverAndStack,SwapCubes} \
+  $S/{clean,noisy}/{PickPlaceTwice,PickPlaceThrice} $S/pm/{PickPlaceTwice,PickPlaceThrice-a,PickPlaceThrice-b} \
+  $S/gm/{PickPlaceTwice,PickPlaceThrice} | paste -sd,)
+# session28/trainL.sh's command (it checks for Z's DAgger rounds, which this mix leaves out)
+exec target/release/hamlet train hamlet --init $INIT --data "$DATA" \
+  --out runs/s42/FS --history 8 --state-dropout 0.3 --lead-weight 4:3 --lr 3e-5 --warmup-ratio 0.05 --seed 29 --steps 3000 \
+  --cache-dtype f16 --threads "${THREADS:-2}" --checkpoint-every 1000 --keep-checkpoints --feature-cache runs/fc --no-progress "$@"
