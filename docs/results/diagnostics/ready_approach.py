@@ -2,6 +2,7 @@
 the side the cube started on.
 
 Usage: python docs/results/diagnostics/ready_approach.py HOST:PORT TASK EPISODES [--seed S]
+           [--state-offset DX,DY]
 
 Closed loop from seeds S... (default 9000), whole chunks, as trace_events.py. Once the task's
 transfer count reaches its instructed number, the gripper's path is followed until success, a
@@ -27,7 +28,13 @@ p.add_argument("server")
 p.add_argument("task")
 p.add_argument("episodes", type=int)
 p.add_argument("--seed", type=int, default=9000)
+p.add_argument("--state-offset", default="0,0", help="DX,DY added to the sent state after the last transfer")
 args = p.parse_args()
+try:
+    offset = np.array([float(v) for v in args.state_offset.split(",")], dtype=np.float32)
+    assert offset.shape == (2,)
+except (ValueError, AssertionError):
+    p.error(f"--state-offset wants two numbers DX,DY, got {args.state_offset!r}")
 
 env = gym.make(f"hamlet_sim/{args.task}-v0")
 need = env.unwrapped.n_transfers
@@ -46,7 +53,10 @@ with PolicyClient(args.server) as client:
         ep = client.start_episode(u.instruction, episode_id=f"ready-{s}-{uuid.uuid4().hex[:6]}")
         with ep:
             while not done and t < limit and not regrasp:
-                chunk = ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"])
+                state = obs["state"].copy()
+                if u.progress["pnp_count"] >= need:
+                    state[:2] += offset
+                chunk = ep.act({"table": obs["table"], "wrist": obs["wrist"]}, state)
                 for a in chunk:
                     held_before = w.held
                     obs, _, term, trunc, info = env.step(np.clip(a, -1, 1).astype(np.float32))
@@ -70,12 +80,19 @@ with PolicyClient(args.server) as client:
         near = int(np.sum((dxy < 0.05) & (dz < 0.1) & ~((dxy <= READY_TOL_XY) & (dz <= READY_TOL_Z))))
         rows[start].append((args.seed + s, outcome, (float(dxy.min()), float(dz.min()), g[k], near, len(g))))
 
-print(f"{args.task}, {args.episodes} episodes from seed {args.seed}; after transfer {need}:")
+print(f"{args.task}, {args.episodes} episodes from seed {args.seed}; state offset {args.state_offset}; after transfer {need}:")
 for start, items in rows.items():
     outcomes: dict[str, int] = {}
     for _, o, _ in items:
         outcomes[o] = outcomes.get(o, 0) + 1
     print(f"start {start}: {len(items)} episodes, " + ", ".join(f"{k} {n}" for k, n in sorted(outcomes.items())))
+    reached = [r for _, _, r in items if r is not None]
+    if reached:
+        at = np.array([r[2][:2] for r in reached])
+        print(
+            f"  {len(reached)} finished transfer {need}: median closest xy {np.median([r[0] for r in reached]):.3f}, "
+            f"mean (x, y) there ({at[:, 0].mean():.3f}, {at[:, 1].mean():.3f})"
+        )
     for seed, o, r in items:
         if r is None:
             print(f"  seed {seed}: {o}, never finished transfer {need}")
