@@ -1,6 +1,7 @@
 """Does a served policy grasp the first object, and how far off is it when it closes?
 
 Usage: python docs/results/diagnostics/first_grasp.py HOST:PORT TASK EPISODES [--execute K] [--calls N] [--add-action DX,DY,DZ,G]
+           [--state-offset=DX,DY]
 
 Closed loop from seeds 6000... for at most N calls (default 12). Per episode it records:
 * the smallest xy distance between the fingers and the first object to grasp (the cube; in
@@ -10,6 +11,11 @@ Closed loop from seeds 6000... for at most N calls (default 12). Per episode it 
 * whether the first object was grasped at any time within the calls.
 This separates "never gets there" from "gets there but closes in the wrong place" from
 "grasps". It is sharper than closed-loop partial success, which also needs the carry and place.
+
+``--state-offset DX,DY`` (session 43) adds (DX, DY) to the gripper position in every state the
+policy is sent: a policy that steers its approach by the state closes about (DX, DY) short of the
+object, one that steers by the images is not moved. The summary then adds the mean signed
+(x, y) offset of the gripper from the object at the first low close.
 """
 import argparse
 import uuid
@@ -32,7 +38,13 @@ p.add_argument(
     metavar="DX,DY,DZ,G",
     help="add this to every action before executing it (to test whether a measured bias explains the misses)",
 )
+p.add_argument("--state-offset", default="0,0", help="DX,DY added to the gripper position in the sent state")
 args = p.parse_args()
+try:
+    state_offset = np.array([float(v) for v in args.state_offset.split(",")], np.float32)
+    assert state_offset.shape == (2,)
+except (ValueError, AssertionError):
+    p.error(f"--state-offset: expected two comma-separated numbers DX,DY, got {args.state_offset!r}")
 offset = np.zeros(4, np.float32)
 if args.add_action is not None:
     try:
@@ -43,7 +55,7 @@ if args.add_action is not None:
         p.error(f"--add-action: expected four comma-separated numbers DX,DY,DZ,G, got {args.add_action!r}")
 
 env = gym.make(f"hamlet_sim/{args.task}-v0")
-closest, at_close, grasped = [], [], []
+closest, at_close, grasped, signed = [], [], [], []
 with PolicyClient(args.server) as client:
     for s in range(args.episodes):
         obs, _ = env.reset(seed=6000 + s)
@@ -51,11 +63,13 @@ with PolicyClient(args.server) as client:
         w = u.world
         idx = 0 if args.task != "CoverAndStack" else u.progress["nearest"]
         target = w.objects[idx].xy.copy()
-        best, first_close, got = 9.0, None, False
+        best, first_close, got, first_offset = 9.0, None, False, None
         ep = client.start_episode(u.instruction, episode_id=f"grasp-{s}-{uuid.uuid4().hex[:6]}")
         with ep:
             for _ in range(args.calls):
-                chunk = ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"])
+                state = obs["state"].copy()
+                state[:2] += state_offset
+                chunk = ep.act({"table": obs["table"], "wrist": obs["wrist"]}, state)
                 if args.execute:
                     chunk = chunk[: args.execute]
                 for a in chunk:
@@ -63,6 +77,7 @@ with PolicyClient(args.server) as client:
                     best = min(best, d)
                     if first_close is None and a[3] > 0 and w.grip[2] < 0.15:
                         first_close = d
+                        first_offset = w.grip[:2] - target
                     obs, *_ = env.step(np.clip(a + offset, -1, 1).astype(np.float32))
                     if w.held == idx:
                         got = True
@@ -72,6 +87,8 @@ with PolicyClient(args.server) as client:
         closest.append(best)
         at_close.append(np.nan if first_close is None else first_close)
         grasped.append(got)
+        if first_offset is not None:
+            signed.append(first_offset)
 
 closest, at_close, grasped = np.array(closest), np.array(at_close), np.array(grasped)
 closed = ~np.isnan(at_close)
@@ -82,3 +99,6 @@ print(
     f"distance at that close median {np.median(at_close[closed]) if closed.any() else float('nan'):.3f} "
     f"(<0.025 {np.mean(at_close[closed] < 0.025) * 100 if closed.any() else 0:.0f} %)"
 )
+if signed:
+    mean = np.mean(signed, axis=0)
+    print(f"state offset {args.state_offset}: mean gripper - object at that close (x, y) ({mean[0]:+.3f}, {mean[1]:+.3f})")
