@@ -883,6 +883,72 @@ fn state_dropout_changes_what_the_model_sees_and_is_part_of_the_run() {
     );
 }
 
+/// `--state-mask-token`: the init checkpoint lacks the token, so the run makes it; the token is
+/// trained (it moves), saved, and the checkpoint serves; the hidden samples are the same draws
+/// as with the zeroed state, yet the loss differs (the hidden states now look different);
+/// the flag is part of the run on resume and is refused without --state-dropout.
+#[test]
+fn the_state_mask_token_is_made_trained_saved_and_part_of_the_run() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let token = "action_head.state_mask_token";
+    assert!(!tensors(&init).contains_key(token));
+    let run = |name: &str,
+               steps: u64,
+               dropout: Option<f64>,
+               mask: bool|
+     -> Result<(f64, PathBuf), String> {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), steps, 6, 1e-2);
+        a.init = Some(init.clone());
+        a.state_dropout = dropout;
+        a.state_mask_token = mask;
+        a.checkpoint_every = 0;
+        train(Stage::Base, &a).map_err(|e| e.to_string())?;
+        let state = TrainerState::load(&out).expect("state");
+        Ok((state.log[0].loss, out))
+    };
+    let (zeroed, zeroed_dir) = run("zeroed", 2, Some(0.9), false).expect("zeroed state");
+    assert!(
+        !tensors(&zeroed_dir).contains_key(token),
+        "no token without the flag"
+    );
+    let (masked, masked_dir) = run("masked", 2, Some(0.9), true).expect("mask token");
+    assert!(
+        (masked - zeroed).abs() > 1e-6,
+        "the mask token left the first loss at {masked}, as with the state zeroed"
+    );
+    // Both runs make the same token (same seed); if it trains, 6 steps leave it elsewhere than 2.
+    let (_, longer_dir) = run("masked-longer", 6, Some(0.9), true).expect("mask token, 6 steps");
+    let (a, b) = (&tensors(&masked_dir)[token], &tensors(&longer_dir)[token]);
+    assert_eq!(a.dims(), &[64]);
+    assert_ne!(bits(a), bits(b), "the mask token did not train");
+    assert!(
+        TrainerState::load(&masked_dir)
+            .expect("state")
+            .run
+            .state_mask_token,
+        "the run config does not record the mask token"
+    );
+    serve_two_steps(&masked_dir, MemoryMode::SingleFrame);
+
+    let mut resume = args(&data, zeroed_dir, 2, 6, 1e-2);
+    resume.init = Some(init.clone());
+    resume.resume = true;
+    resume.state_mask_token = true;
+    let err = train(Stage::Base, &resume)
+        .expect_err("the mask token on resuming a zeroed-state run")
+        .to_string();
+    assert!(err.contains("--state-mask-token"), "{err}");
+
+    let err = run("no-dropout", 2, None, true).expect_err("the mask token without dropout");
+    assert!(
+        err.contains("--state-mask-token") && err.contains("--state-dropout"),
+        "{err}"
+    );
+}
+
 /// `--hold-dims` is stored in the run config, must match on resume, is refused by a stage without
 /// action targets (tcl), and a dimension the model's actions do not have is refused with the
 /// flag, the dimension and the width named.

@@ -358,7 +358,14 @@ pub struct ActionHead {
     action_decoder: CategoryMlp,
     future_tokens: Tensor,
     position_embedding: Tensor,
+    /// GR00T N1.6's state-dropout `mask_token` [input_embedding_dim]: the state token of a
+    /// training sample whose state is hidden (`hamlet train --state-mask-token`). Only
+    /// checkpoints trained that way have it; serving always has the state and never reads it.
+    state_mask_token: Option<Tensor>,
 }
+
+/// Checkpoint name (under `action_head.`) of [`ActionHead`]'s state mask token.
+pub const STATE_MASK_TOKEN: &str = "state_mask_token";
 
 impl ActionHead {
     /// `vb` at `action_head`; `vl_dim` is the width of the conditioning tokens (backbone d).
@@ -466,7 +473,30 @@ impl ActionHead {
                 "position_embedding.weight",
                 embed_init,
             )?,
+            state_mask_token: if vb.contains_tensor(STATE_MASK_TOKEN) {
+                Some(vb.get(emb, STATE_MASK_TOKEN)?)
+            } else {
+                None
+            },
         })
+    }
+
+    /// Creates the state mask token (GR00T's init: N(0, 0.02²)) through `vb` at `action_head`,
+    /// for a run that starts masking from a checkpoint without one.
+    pub fn init_state_mask_token(cfg: &ActionHeadConfig, vb: VarBuilder) -> Result<Tensor> {
+        vb.get_with_hints(
+            cfg.input_embedding_dim,
+            STATE_MASK_TOKEN,
+            Init::Randn {
+                mean: 0.0,
+                stdev: 0.02,
+            },
+        )
+    }
+
+    /// Whether this head holds a state mask token.
+    pub fn has_state_mask_token(&self) -> bool {
+        self.state_mask_token.is_some()
     }
 
     pub fn config(&self) -> &ActionHeadConfig {
@@ -507,13 +537,16 @@ impl ActionHead {
         embodiment: usize,
     ) -> Result<Tensor> {
         let buckets = host_values(t_bucket, "t_bucket")?;
-        self.velocity_at(vl_encoded, state, x_t, &buckets, embodiment)
+        self.velocity_at(vl_encoded, state, None, x_t, &buckets, embodiment)
     }
 
+    /// `state_masked` [B] (1: the sample's state is hidden, its state token is the mask token;
+    /// 0: the state's own token); `None`: every state is given.
     fn velocity_at(
         &self,
         vl: &Tensor,
         state: &Tensor,
+        state_masked: Option<&Tensor>,
         x_t: &Tensor,
         buckets: &[f64],
         e: usize,
@@ -547,7 +580,24 @@ impl ActionHead {
         if vl.dim(0)? != b {
             candle_core::bail!("VL features: expected batch {b}, found {:?}", vl.dims());
         }
-        let state_tok = self.state_encoder.forward(&state.unsqueeze(1)?, e)?;
+        let mut state_tok = self.state_encoder.forward(&state.unsqueeze(1)?, e)?;
+        if let Some(masked) = state_masked {
+            let token = self.state_mask_token.as_ref().ok_or_else(|| {
+                candle_core::Error::Msg(format!(
+                    "state masking needs the tensor `action_head.{STATE_MASK_TOKEN}`, which this \
+                     checkpoint lacks"
+                ))
+            })?;
+            if masked.dims() != [b] {
+                candle_core::bail!(
+                    "state mask: expected [{b}] (one 0/1 per sample), found {:?}",
+                    masked.dims()
+                );
+            }
+            let m = masked.to_dtype(state_tok.dtype())?.reshape((b, 1, 1))?;
+            let token = token.to_dtype(state_tok.dtype())?.reshape((1, 1, ()))?;
+            state_tok = (state_tok.broadcast_mul(&(1.0 - &m)?)? + token.broadcast_mul(&m)?)?;
+        }
         let action_tok = self.action_encoder.forward(x_t, buckets, e)?;
         let action_tok = add_trailing(&action_tok, &self.position_embedding.narrow(0, 0, k)?)?;
         let f = self.future_tokens.dim(0)?;
@@ -597,7 +647,7 @@ impl ActionHead {
         let dt = 1.0 / n as f64;
         for i in 0..n {
             let bucket = Self::inference_bucket(i, n, self.cfg.num_timestep_buckets);
-            let v = self.velocity_at(&vl, &state, &x, &vec![bucket; b], 0)?;
+            let v = self.velocity_at(&vl, &state, None, &x, &vec![bucket; b], 0)?;
             x = (x + (v * dt)?)?;
         }
         x.narrow(D::Minus1, 0, a)
@@ -623,13 +673,29 @@ impl ActionHead {
         self.weighted_flow_matching_loss(vl, state, actions, noise, t, None)
     }
 
-    /// [`Self::flow_matching_loss`] with the squared error of chunk position i scaled by
-    /// `position_weights[i]` ([k]; `None`: all 1). With weights of mean 1 the loss stays on the
-    /// plain loss's scale (`hamlet train --lead-weight`).
+    /// [`Self::masked_flow_matching_loss`] with every state given.
     pub fn weighted_flow_matching_loss(
         &self,
         vl: &Tensor,
         state: &Tensor,
+        actions: &Tensor,
+        noise: &Tensor,
+        t: &Tensor,
+        position_weights: Option<&Tensor>,
+    ) -> Result<Tensor> {
+        self.masked_flow_matching_loss(vl, state, None, actions, noise, t, position_weights)
+    }
+
+    /// [`Self::flow_matching_loss`] with the squared error of chunk position i scaled by
+    /// `position_weights[i]` ([k]; `None`: all 1; with weights of mean 1 the loss stays on the
+    /// plain loss's scale, `hamlet train --lead-weight`), and with the state token of the samples
+    /// that `state_masked` [B] marks 1 replaced by the mask token (GR00T N1.6's state dropout).
+    #[allow(clippy::too_many_arguments)]
+    pub fn masked_flow_matching_loss(
+        &self,
+        vl: &Tensor,
+        state: &Tensor,
+        state_masked: Option<&Tensor>,
         actions: &Tensor,
         noise: &Tensor,
         t: &Tensor,
@@ -662,7 +728,7 @@ impl ActionHead {
         let target = (actions - noise)?;
         let vl = self.encode_vl(vl)?;
         let pred = self
-            .velocity_at(&vl, &state, &x_t, &buckets, 0)?
+            .velocity_at(&vl, &state, state_masked, &x_t, &buckets, 0)?
             .narrow(D::Minus1, 0, a)?;
         let sq = (pred - target)?.sqr()?;
         match position_weights {
@@ -984,6 +1050,113 @@ mod tests {
             vars.len(),
             "every parameter of the head gets a gradient"
         );
+        Ok(())
+    }
+
+    #[test]
+    fn a_masked_sample_s_state_token_is_the_mask_token() -> Result<()> {
+        let cfg = small_cfg();
+        // Unit weights: the default test head's ×5 saturates often enough that a state's move
+        // can vanish from the loss.
+        let (plain, varmap) = head_with_weight_scale(&cfg, 1.0)?;
+        let (vl, state, actions) = inputs(2)?;
+        let dev = Device::Cpu;
+        let noise = Tensor::randn(0f32, 1.0, actions.dims(), &dev)?;
+        let t = Tensor::new(&[0.3f32, 0.9], &dev)?;
+        let flags = |m: [f32; 2]| Tensor::new(&m, &dev);
+        let err = plain
+            .masked_flow_matching_loss(
+                &vl,
+                &state,
+                Some(&flags([1.0, 0.0])?),
+                &actions,
+                &noise,
+                &t,
+                None,
+            )
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("action_head.state_mask_token"), "{err}");
+        // Made through the same VarMap, the token is there when the head is built again.
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &dev);
+        ActionHead::init_state_mask_token(&cfg, vb.pp("action_head"))?;
+        let h = ActionHead::new(&cfg, VL, vb.pp("action_head"))?;
+        assert!(h.has_state_mask_token() && !plain.has_state_mask_token());
+        let loss = |state: &Tensor, m: Option<[f32; 2]>| -> Result<f32> {
+            let m = m.map(flags).transpose()?;
+            h.masked_flow_matching_loss(&vl, state, m.as_ref(), &actions, &noise, &t, None)?
+                .to_scalar::<f32>()
+        };
+        // Nothing masked: the plain loss, bit for bit.
+        let given = h
+            .weighted_flow_matching_loss(&vl, &state, &actions, &noise, &t, None)?
+            .to_scalar::<f32>()?;
+        assert_eq!(loss(&state, Some([0.0, 0.0]))?.to_bits(), given.to_bits());
+        // Sample 0 masked: its state no longer matters, sample 1's still does.
+        let moved0 = Tensor::cat(
+            &[&(state.narrow(0, 0, 1)? + 3.0)?, &state.narrow(0, 1, 1)?],
+            0,
+        )?;
+        let moved1 = Tensor::cat(
+            &[&state.narrow(0, 0, 1)?, &(state.narrow(0, 1, 1)? + 3.0)?],
+            0,
+        )?;
+        // The masked row's state token is exactly the token (state_tok · 0 + token · 1), so a
+        // moved masked state leaves the loss bit for bit; a change is judged against the loss's
+        // own scale (f32 losses of ~1e2 carry ~1e-5 of rounding).
+        let differs = |a: f32, b: f32| (a - b).abs() > 1e-4 * a.abs().max(b.abs());
+        let masked = loss(&state, Some([1.0, 0.0]))?;
+        assert!(differs(masked, given), "masking sample 0 changed nothing");
+        assert_eq!(
+            loss(&moved0, Some([1.0, 0.0]))?.to_bits(),
+            masked.to_bits(),
+            "a masked sample's state still reached the loss"
+        );
+        // Rows do not interact and the loss is their mean, so moving sample 1's state changes
+        // the loss by the same amount whether sample 0 is masked or not.
+        let rounding = 16.0 * f32::EPSILON * given.abs().max(masked.abs());
+        let plain_change = loss(&moved1, None)? - given;
+        let masked_change = loss(&moved1, Some([1.0, 0.0]))? - masked;
+        assert!(
+            plain_change.abs() > rounding,
+            "sample 1's state does not reach the loss ({plain_change})"
+        );
+        assert!(
+            (masked_change - plain_change).abs() <= rounding + 1e-3 * plain_change.abs(),
+            "with sample 0 masked, moving sample 1's state changed the loss by {masked_change}, \
+             unmasked by {plain_change}"
+        );
+        // The token gets a gradient from the masked samples only.
+        let token = varmap
+            .data()
+            .lock()
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?
+            .get("action_head.state_mask_token")
+            .cloned()
+            .expect("the token var");
+        let m = flags([1.0, 0.0])?;
+        let grads = h
+            .masked_flow_matching_loss(&vl, &state, Some(&m), &actions, &noise, &t, None)?
+            .backward()?;
+        let g = grads
+            .get(token.as_tensor())
+            .expect("a gradient for the token");
+        assert!(g.abs()?.sum_all()?.to_scalar::<f32>()? > 0.0);
+        let grads = h
+            .masked_flow_matching_loss(
+                &vl,
+                &state,
+                Some(&flags([0.0, 0.0])?),
+                &actions,
+                &noise,
+                &t,
+                None,
+            )?
+            .backward()?;
+        let zero = grads
+            .get(token.as_tensor())
+            .map_or(Ok(0.0), |g| g.abs()?.sum_all()?.to_scalar::<f32>())?;
+        assert_eq!(zero, 0.0, "an unmasked batch moved the token");
         Ok(())
     }
 

@@ -102,6 +102,13 @@ pub struct TrainArgs {
     /// the only source of where to go on those samples [default: 0].
     #[arg(long, env = "HAMLET_TRAIN_STATE_DROPOUT")]
     pub state_dropout: Option<f64>,
+    /// With --state-dropout: hide a sample's state as GR00T N1.6 does, by putting a learned mask
+    /// token (`action_head.state_mask_token`, made when the init checkpoint lacks it) in place
+    /// of its state token, so that a hidden state is not read as a real one at the data's mean
+    /// position. Without it the state is zeroed after normalization (how every model before
+    /// session 43 was trained).
+    #[arg(long, env = "HAMLET_TRAIN_STATE_MASK_TOKEN")]
+    pub state_mask_token: bool,
     /// Flow-matching stages: action dimensions that are rates (a velocity, e.g. `0,1,2` for the
     /// simulator's x, y, z), comma-separated. In the rows of a chunk that run past an episode's
     /// end they are 0 instead of the last action repeated, so the target holds the robot where
@@ -181,6 +188,7 @@ impl TrainArgs {
             resume: false,
             freeze: Vec::new(),
             state_dropout: None,
+            state_mask_token: false,
             hold_dims: Vec::new(),
             lead_weight: None,
             gripper_offsets: None,

@@ -43,7 +43,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::data::{DataError, FrameRef, LeRobotDataset, MultiDataset, SampleConfig};
-use crate::model::action_head::MomentProjector;
+use crate::model::action_head::{ActionHead, MomentProjector, STATE_MASK_TOKEN};
 use crate::model::checkpoint::{init_tensors, Checkpoint, CheckpointError};
 use crate::model::config::{MemoryMode, PolicyConfig};
 use crate::model::memory::MemoryModule;
@@ -227,6 +227,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         Feeding {
             seed: run.seed,
             state_dropout: run.state_dropout,
+            state_mask_token: run.state_mask_token,
             hold_dims: run.hold_dims.clone(),
             lead_weight: run.lead_weight,
             gripper_offsets: run.gripper_offsets,
@@ -568,6 +569,7 @@ fn attach_feature_store(
 struct Feeding {
     seed: u64,
     state_dropout: f64,
+    state_mask_token: bool,
     hold_dims: Vec<usize>,
     lead_weight: Option<LeadWeight>,
     gripper_offsets: f64,
@@ -594,6 +596,7 @@ fn prepare(
     let Feeding {
         seed,
         state_dropout,
+        state_mask_token,
         hold_dims,
         lead_weight,
         gripper_offsets,
@@ -674,6 +677,7 @@ fn prepare(
         stats: ckpt.stats.clone(),
         seed,
         state_dropout,
+        state_mask_token,
         position_weights,
         cache_dtype: cache_dtype.dtype(),
         scene,
@@ -726,7 +730,8 @@ pub fn evaluate(
         datasets,
         Feeding {
             seed,
-            state_dropout: 0.0,    // the loss as served: the state always given
+            state_dropout: 0.0, // the loss as served: the state always given
+            state_mask_token: false,
             hold_dims: Vec::new(), // the data's own padding
             lead_weight: None,     // and every action of the chunk alike
             gripper_offsets,
@@ -834,7 +839,12 @@ fn fresh_run(
     } else {
         0
     };
-    fill_missing_tensors(&mut ckpt, stage, seed, scene_out, memory_probe > 0.0)?;
+    let missing = MissingTensors {
+        scene_out,
+        memory_probe: memory_probe > 0.0,
+        state_mask_token: args.state_mask_token,
+    };
+    fill_missing_tensors(&mut ckpt, stage, seed, missing)?;
     let history_length = match (stage.uses_history(), args.history) {
         (true, Some(t)) => t,
         _ => ckpt.config.hamlet.history_length,
@@ -873,6 +883,7 @@ fn fresh_run(
         init: args.init.clone(),
         freeze: args.freeze.clone(),
         state_dropout: args.state_dropout.unwrap_or(0.0),
+        state_mask_token: args.state_mask_token,
         hold_dims: args.hold_dims.clone(),
         lead_weight: args.lead_weight,
         gripper_offsets,
@@ -902,6 +913,19 @@ fn fresh_run(
         return Err(TrainError::Invalid(format!(
             "--state-dropout {} is not a probability in [0, 1)",
             run.state_dropout
+        )));
+    }
+    if run.state_mask_token && run.state_dropout == 0.0 {
+        return Err(TrainError::Invalid(
+            "--state-mask-token is how --state-dropout hides a state: pass --state-dropout P \
+             (P > 0) with it"
+                .into(),
+        ));
+    }
+    if run.state_mask_token && matches!(stage, Stage::Scene | Stage::Tcl) {
+        return Err(TrainError::Invalid(format!(
+            "--state-mask-token is a token of the action head; {stage} trains none (use it with \
+             base, hamlet or multiframe)"
         )));
     }
     Ok((run, ckpt))
@@ -973,17 +997,29 @@ fn load_config(spec: &str) -> Result<PolicyConfig, TrainError> {
     })
 }
 
+/// What a run adds beside the stage's own modules, for [`fill_missing_tensors`].
+struct MissingTensors {
+    /// The scene target's width (the scene stage's probes, and with `memory_probe` the hamlet
+    /// stage's `memory_probe.`, are made for it).
+    scene_out: usize,
+    memory_probe: bool,
+    /// `--state-mask-token`: the action head's state mask token.
+    state_mask_token: bool,
+}
+
 /// A stage may need tensors its init checkpoint lacks (a trimmed single-frame checkpoint without
 /// the memory module, or without the TCL projector): they start from the model's own init.
-/// `scene_out`: the scene target's width (the scene stage's probes, and with `memory_probe` the
-/// hamlet stage's `memory_probe.`, are made for it).
 fn fill_missing_tensors(
     ckpt: &mut Checkpoint,
     stage: Stage,
     seed: u64,
-    scene_out: usize,
-    memory_probe: bool,
+    missing: MissingTensors,
 ) -> Result<(), TrainError> {
+    let MissingTensors {
+        scene_out,
+        memory_probe,
+        state_mask_token,
+    } = missing;
     let cfg = ckpt.config.clone();
     let d = cfg.feature_dim();
     if stage == Stage::Hamlet {
@@ -1018,7 +1054,10 @@ fn fill_missing_tensors(
         stage == Stage::Scene && needs(scene::PROBE_PREFIX),
     );
     let memory_probe = stage == Stage::Hamlet && memory_probe && needs(MEMORY_PROBE_PREFIX);
-    if !memory && !projector && !probe && !memory_probe {
+    let mask_token = state_mask_token
+        && matches!(stage, Stage::Base | Stage::Hamlet | Stage::Multiframe)
+        && needs(&format!("action_head.{STATE_MASK_TOKEN}"));
+    if !memory && !projector && !probe && !memory_probe && !mask_token {
         return Ok(());
     }
     let made = init_tensors(seed, |vb| {
@@ -1035,6 +1074,9 @@ fn fill_missing_tensors(
         }
         if projector {
             MomentProjector::new(d, vb.pp("action_head").pp("moment_to_repr"))?;
+        }
+        if mask_token {
+            ActionHead::init_state_mask_token(&cfg.action_head, vb.pp("action_head"))?;
         }
         if memory_probe {
             MemoryProbe::new(

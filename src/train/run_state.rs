@@ -46,6 +46,9 @@ pub struct RunConfig {
     /// `--state-dropout` (0 when absent: runs saved before it existed had none).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub state_dropout: f64,
+    /// `--state-mask-token` (false when absent: runs saved before it existed zeroed the state).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub state_mask_token: bool,
     /// `--hold-dims` (empty when absent: runs saved before it existed repeated every dimension).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub hold_dims: Vec<usize>,
@@ -68,6 +71,10 @@ pub struct RunConfig {
 
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 /// One step of the loss history.
@@ -201,6 +208,20 @@ pub(super) fn check_resume(
         "cache-dtype",
         args.cache_dtype.map(|v| v.to_string()),
         run.cache_dtype.to_string(),
+    );
+    // A flag: given, it must match; absent, the saved run's choice goes on.
+    let show_mask = |m: bool| {
+        if m {
+            "the mask token"
+        } else {
+            "the state zeroed"
+        }
+        .to_string()
+    };
+    check(
+        "state-mask-token",
+        args.state_mask_token.then(|| show_mask(true)),
+        show_mask(run.state_mask_token),
     );
     // Compared as checked_data_repeat stores it: all ones is the plain run.
     let show_repeat = |r: &[u32]| {

@@ -78,8 +78,11 @@ pub struct StageInputs {
     pub tokens: HashMap<String, Vec<u32>>,
     pub stats: Stats,
     pub seed: u64,
-    /// Probability of replacing a sample's normalized state by zeros (`--state-dropout`).
+    /// Probability of hiding a sample's state (`--state-dropout`).
     pub state_dropout: f64,
+    /// How a hidden state is hidden: `true`, its state token is the learned mask token
+    /// (`--state-mask-token`, GR00T N1.6); `false`, the normalized state becomes zeros.
+    pub state_mask_token: bool,
     /// Per chunk position, the flow-matching loss's weight, [k] (`--lead-weight`; `None`: all 1).
     pub position_weights: Option<Tensor>,
     /// The dtype cached backbone outputs are kept in (`--cache-dtype`).
@@ -350,6 +353,8 @@ fn episode_len(data: &MultiDataset, f: FrameRef) -> usize {
 /// Normalized states and action chunks of a batch, with the step's noise and flow times.
 struct FlowTargets {
     states: Vec<Vec<f32>>,
+    /// Per sample 1 where its state token is the mask token, else 0 (`None`: masking off).
+    state_masked: Option<Vec<f32>>,
     actions: Vec<Vec<f32>>,
     noise: Vec<Vec<f32>>,
     t: Vec<f32>,
@@ -367,6 +372,7 @@ impl FlowTargets {
         let mut dropout_rng = step_rng(inputs.seed ^ STATE_DROPOUT_STREAM, step);
         let mut out = FlowTargets {
             states: Vec::new(),
+            state_masked: inputs.state_mask_token.then(Vec::new),
             actions: Vec::new(),
             noise: Vec::new(),
             t: Vec::new(),
@@ -383,8 +389,13 @@ impl FlowTargets {
                 )));
             }
             let mut state = inputs.stats.normalize_state(&s.state);
-            if inputs.state_dropout > 0.0 && dropout_rng.random::<f64>() < inputs.state_dropout {
-                state.iter_mut().for_each(|v| *v = 0.0);
+            // The same draws either way, so the two ways hide the same samples.
+            let hidden =
+                inputs.state_dropout > 0.0 && dropout_rng.random::<f64>() < inputs.state_dropout;
+            match out.state_masked.as_mut() {
+                Some(masked) => masked.push(if hidden { 1.0 } else { 0.0 }),
+                None if hidden => state.iter_mut().for_each(|v| *v = 0.0),
+                None => {}
             }
             out.states.push(state);
             out.actions.push(
@@ -424,9 +435,15 @@ impl FlowTargets {
             g,
             &dev,
         )?;
-        Ok(head.weighted_flow_matching_loss(
+        let masked = self
+            .state_masked
+            .as_ref()
+            .map(|m| Tensor::from_vec(idx.iter().map(|&i| m[i]).collect::<Vec<f32>>(), g, &dev))
+            .transpose()?;
+        Ok(head.masked_flow_matching_loss(
             conditioning,
             &state,
+            masked.as_ref(),
             &actions,
             &noise,
             &t,
