@@ -494,11 +494,6 @@ impl ActionHead {
         )
     }
 
-    /// Whether this head holds a state mask token.
-    pub fn has_state_mask_token(&self) -> bool {
-        self.state_mask_token.is_some()
-    }
-
     pub fn config(&self) -> &ActionHeadConfig {
         &self.cfg
     }
@@ -1081,7 +1076,6 @@ mod tests {
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &dev);
         ActionHead::init_state_mask_token(&cfg, vb.pp("action_head"))?;
         let h = ActionHead::new(&cfg, VL, vb.pp("action_head"))?;
-        assert!(h.has_state_mask_token() && !plain.has_state_mask_token());
         let loss = |state: &Tensor, m: Option<[f32; 2]>| -> Result<f32> {
             let m = m.map(flags).transpose()?;
             h.masked_flow_matching_loss(&vl, state, m.as_ref(), &actions, &noise, &t, None)?
