@@ -96,3 +96,16 @@ fn a_tower_with_a_token_merge_matches_the_numpy_reference() {
     assert_eq!(reports[0].component, "backbone");
     assert!(reports[0].passed, "{:?}", reports[0]);
 }
+
+#[test]
+fn an_instruction_conditioned_head_matches_the_numpy_reference() {
+    // golden-instruction/: the instruction's summary through `action_head.instruction_proj` into
+    // the timestep embedding (the fixture's generator checks that it moves the actions).
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/golden-instruction");
+    let (ckpt, reference) = load_from(dir);
+    assert!(ckpt.config.action_head.instruction_conditioning);
+    let reports = check_parity(&ckpt, &reference, DEFAULT_TOLERANCE).unwrap();
+    assert_eq!(reports.len(), 1);
+    assert_eq!(reports[0].component, "action_head");
+    assert!(reports[0].passed, "{:?}", reports[0]);
+}

@@ -949,6 +949,97 @@ fn the_state_mask_token_is_made_trained_saved_and_part_of_the_run() {
     );
 }
 
+/// One step of a fresh episode of `policy` with `instruction`, on fixed images and state.
+fn first_actions(policy: &Policy, instruction: &str) -> Vec<f32> {
+    let images = policy
+        .config()
+        .embodiment
+        .cameras
+        .iter()
+        .map(|c| Rgb8Image {
+            height: c.height,
+            width: c.width,
+            data: vec![90; (c.height * c.width * 3) as usize],
+        })
+        .collect();
+    let input = StepInput {
+        images,
+        state: vec![1.0, 0.0, 0.0, 0.0],
+        tokens: policy.tokenize(instruction).expect("tokenize"),
+        noise_seed: 7,
+    };
+    let mut memory = vec![policy.new_memory()];
+    policy.step(&[input], &mut memory).expect("step")[0]
+        .actions
+        .clone()
+}
+
+#[test]
+fn instruction_conditioning_is_made_trained_saved_and_served() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let weight = "action_head.instruction_proj.weight";
+    assert!(!tensors(&init).contains_key(weight));
+    let out = tmp.path().join("told");
+    let mut a = args(&data, out.clone(), 20, 8, 3e-3);
+    a.init = Some(init.clone());
+    a.instruction_conditioning = true;
+    a.checkpoint_every = 0;
+    train(Stage::Hamlet, &a).expect("train hamlet with the instruction");
+    let trained = tensors(&out);
+    // Made at zero, trained off it (both instructions are in the data).
+    let w = trained[weight]
+        .abs()
+        .and_then(|t| t.max_all())
+        .and_then(|t| t.to_scalar::<f32>())
+        .expect("the projection");
+    assert!(w > 0.0, "the instruction projection did not train");
+    assert!(trained.contains_key("action_head.instruction_proj.bias"));
+    let state = TrainerState::load(&out).expect("state");
+    assert!(
+        state.run.instruction_conditioning,
+        "the run does not record it"
+    );
+    let policy = Policy::load(&out, None).expect("load the trained checkpoint");
+    assert!(policy.config().action_head.instruction_conditioning);
+    assert!(policy.action_head().reads_instruction());
+    let (pick, swap) = (
+        first_actions(&policy, "pick the cube"),
+        first_actions(&policy, "swap the two cubes"),
+    );
+    let apart = pick
+        .iter()
+        .zip(&swap)
+        .map(|(p, s)| (p - s).abs())
+        .fold(0.0f32, f32::max);
+    assert!(
+        apart > 0.0,
+        "the served policy answers both instructions alike"
+    );
+
+    // A run without it has none, and cannot take it up on resuming.
+    let plain = tmp.path().join("plain");
+    let mut p = args(&data, plain.clone(), 2, 8, 3e-3);
+    p.init = Some(init.clone());
+    train(Stage::Hamlet, &p).expect("train hamlet");
+    assert!(!tensors(&plain).contains_key(weight));
+    p.resume = true;
+    p.steps = Some(4);
+    p.instruction_conditioning = true;
+    let err = train(Stage::Hamlet, &p)
+        .expect_err("conditioning switched on when resuming")
+        .to_string();
+    assert!(err.contains("instruction-conditioning"), "{err}");
+    let mut t = args(&data, tmp.path().join("tcl"), 2, 8, 3e-3);
+    t.init = Some(init);
+    t.instruction_conditioning = true;
+    let err = train(Stage::Tcl, &t)
+        .expect_err("tcl has no action head")
+        .to_string();
+    assert!(err.contains("--instruction-conditioning"), "{err}");
+}
+
 /// `--hold-dims` is stored in the run config, must match on resume, is refused by a stage without
 /// action targets (tcl), and a dimension the model's actions do not have is refused with the
 /// flag, the dimension and the width named.

@@ -2,7 +2,7 @@
 
 Usage (repository root, the project's venv):
     python docs/results/average_checkpoints.py A B [C ...] OUT [--weights 0.5,0.25,0.25]
-        [--drop memory_probe.]
+        [--drop memory_probe.] [--extrapolate]
 
 A, B, ... are checkpoint directories of the same architecture (the same tensor names and
 shapes), ideally fine-tuning runs from one init, the case in which averaging works ("model
@@ -14,7 +14,9 @@ every stage after the base keeps its init's `stats.json`, so runs from one init 
 refuses ones that differ. `--drop PREFIX` (repeatable) leaves out every tensor whose name starts
 with PREFIX, in any checkpoint, before they are compared: training-only read-outs that one run
 has and another lacks, e.g. `memory_probe.` of `hamlet train hamlet --memory-probe` (never
-served).
+served). `--extrapolate` lets weights be negative (they still sum to 1): `SOUP A --weights 2,-1`
+takes a two-way mean SOUP = (A + B) / 2 apart again into B, up to f16 rounding (session 45 got
+session 44's FS0 back from the built-in model this way), and 1.5,-0.5 steps past a run.
 
 The sum is taken in argument order, each weight applied before adding, so a given command
 always writes the same bytes (session 16's two-way mean, `A B OUT`, is reproduced bit for bit).
@@ -37,7 +39,7 @@ class AveragingError(Exception):
     """A reason the checkpoints cannot be averaged, worded for the person who ran the script."""
 
 
-def parse_weights(text: str | None, count: int) -> list[float]:
+def parse_weights(text: str | None, count: int, allow_negative: bool = False) -> list[float]:
     if text is None:
         return [1.0 / count] * count
     try:
@@ -46,8 +48,12 @@ def parse_weights(text: str | None, count: int) -> list[float]:
         raise AveragingError(f"--weights {text!r}: expected {count} comma-separated numbers") from None
     if len(weights) != count:
         raise AveragingError(f"--weights has {len(weights)} numbers for {count} checkpoints")
-    if any(not np.isfinite(w) or w < 0 for w in weights):
-        raise AveragingError(f"--weights {text!r}: every weight must be finite and >= 0")
+    if any(not np.isfinite(w) for w in weights):
+        raise AveragingError(f"--weights {text!r}: every weight must be finite")
+    if not allow_negative and any(w < 0 for w in weights):
+        raise AveragingError(
+            f"--weights {text!r}: every weight must be >= 0 (--extrapolate allows negative ones)"
+        )
     if abs(sum(weights) - 1.0) > 1e-6:
         raise AveragingError(f"--weights {text!r} sum to {sum(weights)}, expected 1")
     return weights
@@ -103,12 +109,17 @@ def main(argv: list[str]) -> int:
     parser.add_argument("checkpoints", nargs="+", type=Path, help="checkpoint directories, then OUT")
     parser.add_argument("--weights", help="comma-separated, one per checkpoint, summing to 1")
     parser.add_argument(
+        "--extrapolate",
+        action="store_true",
+        help="allow negative weights (still summing to 1), e.g. 2,-1 to undo a two-way mean",
+    )
+    parser.add_argument(
         "--drop", action="append", default=[], metavar="PREFIX", help="leave out tensors whose name starts with PREFIX"
     )
     args = parser.parse_args(argv)
     *checkpoints, out = args.checkpoints
     try:
-        weights = parse_weights(args.weights, len(checkpoints))
+        weights = parse_weights(args.weights, len(checkpoints), args.extrapolate)
         print(average(checkpoints, out, weights, tuple(args.drop)))
     except AveragingError as err:
         print(f"average_checkpoints: {err}", file=sys.stderr)

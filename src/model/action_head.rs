@@ -362,10 +362,17 @@ pub struct ActionHead {
     /// training sample whose state is hidden (`hamlet train --state-mask-token`). Only
     /// checkpoints trained that way have it; serving always has the state and never reads it.
     state_mask_token: Option<Tensor>,
+    /// `instruction_conditioning`: Linear(vl_dim → DiT width) from the instruction summary
+    /// ([`crate::model::backbone::Backbone::instruction_summary`]) to an addition to the
+    /// timestep embedding. `None`: the head reads the instruction only through the VL tokens.
+    instruction_proj: Option<Linear>,
 }
 
 /// Checkpoint name (under `action_head.`) of [`ActionHead`]'s state mask token.
 pub const STATE_MASK_TOKEN: &str = "state_mask_token";
+
+/// Checkpoint prefix (under `action_head.`) of [`ActionHead`]'s instruction projection.
+pub const INSTRUCTION_PROJ: &str = "instruction_proj";
 
 impl ActionHead {
     /// `vb` at `action_head`; `vl_dim` is the width of the conditioning tokens (backbone d).
@@ -478,7 +485,29 @@ impl ActionHead {
             } else {
                 None
             },
+            instruction_proj: if cfg.instruction_conditioning {
+                Some(Self::init_instruction_proj(vl_dim, cfg, vb.clone())?)
+            } else {
+                None
+            },
         })
+    }
+
+    /// The instruction projection through `vb` at `action_head`; made fresh it starts at zero,
+    /// so switching the conditioning on for a trained head leaves its actions as they were
+    /// until training moves it.
+    pub fn init_instruction_proj(
+        vl_dim: usize,
+        cfg: &ActionHeadConfig,
+        vb: VarBuilder,
+    ) -> Result<Linear> {
+        Linear::zeros(vl_dim, cfg.dit_inner_dim(), true, vb.pp(INSTRUCTION_PROJ))
+    }
+
+    /// Whether the head takes an instruction summary (`instruction_conditioning`); callers
+    /// pass one to [`Self::sample`] and the losses exactly when it does.
+    pub fn reads_instruction(&self) -> bool {
+        self.instruction_proj.is_some()
     }
 
     /// Creates the state mask token (GR00T's init: N(0, 0.02²)) through `vb` at `action_head`,
@@ -532,11 +561,49 @@ impl ActionHead {
         embodiment: usize,
     ) -> Result<Tensor> {
         let buckets = host_values(t_bucket, "t_bucket")?;
-        self.velocity_at(vl_encoded, state, None, x_t, &buckets, embodiment)
+        // The tests' window on one Euler step; an instruction-conditioned head refuses it here.
+        let cond = self.conditioning(None, x_t.dim(0)?)?;
+        self.velocity_at(
+            vl_encoded,
+            state,
+            None,
+            x_t,
+            &buckets,
+            embodiment,
+            cond.as_ref(),
+        )
+    }
+
+    /// The instruction's addition to the timestep embedding, [B, DiT width], checked against
+    /// what the head reads: a summary [B, vl_dim] exactly when `instruction_conditioning`.
+    fn conditioning(&self, instruction: Option<&Tensor>, b: usize) -> Result<Option<Tensor>> {
+        match (&self.instruction_proj, instruction) {
+            (None, None) => Ok(None),
+            (Some(proj), Some(summary)) => {
+                if summary.dims() != [b, self.vl_dim] {
+                    candle_core::bail!(
+                        "instruction summary: expected [{b}, {}], found {:?}",
+                        self.vl_dim,
+                        summary.dims()
+                    );
+                }
+                Ok(Some(proj.forward(summary)?))
+            }
+            (Some(_), None) => candle_core::bail!(
+                "this action head is instruction-conditioned (action_head.instruction_conditioning): \
+                 it needs the instruction summary"
+            ),
+            (None, Some(_)) => candle_core::bail!(
+                "an instruction summary was given to an action head without \
+                 action_head.instruction_conditioning"
+            ),
+        }
     }
 
     /// `state_masked` [B] (1: the sample's state is hidden, its state token is the mask token;
-    /// 0: the state's own token); `None`: every state is given.
+    /// 0: the state's own token); `None`: every state is given. `instruction` [B, DiT width]:
+    /// [`Self::conditioning`]'s output, added to the timestep embedding.
+    #[allow(clippy::too_many_arguments)]
     fn velocity_at(
         &self,
         vl: &Tensor,
@@ -545,6 +612,7 @@ impl ActionHead {
         x_t: &Tensor,
         buckets: &[f64],
         e: usize,
+        instruction: Option<&Tensor>,
     ) -> Result<Tensor> {
         let cfg = &self.cfg;
         let (b, k, a) = x_t.dims3().map_err(|err| {
@@ -598,22 +666,32 @@ impl ActionHead {
         let f = self.future_tokens.dim(0)?;
         let future = expand_leading(&self.future_tokens, b)?;
         let tokens = Tensor::cat(&[&state_tok, &future, &action_tok], 1)?;
-        let out = self.dit(&tokens, vl, buckets)?;
+        let out = self.dit(&tokens, vl, buckets, instruction)?;
         let action_out = out.narrow(1, 1 + f, k)?;
         self.action_decoder.forward(&action_out.contiguous()?, e)
     }
 
-    /// The DiT over the state/future/action tokens, conditioned on the VL tokens and the time.
-    fn dit(&self, tokens: &Tensor, vl: &Tensor, buckets: &[f64]) -> Result<Tensor> {
+    /// The DiT over the state/future/action tokens, conditioned on the VL tokens and the time
+    /// (and the instruction, added to the time's embedding, where the head reads one).
+    fn dit(
+        &self,
+        tokens: &Tensor,
+        vl: &Tensor,
+        buckets: &[f64],
+        instruction: Option<&Tensor>,
+    ) -> Result<Tensor> {
         let feats = timestep_features(
             buckets,
             self.cfg.timestep_channels,
             tokens.dtype(),
             tokens.device(),
         )?;
-        let temb = self
+        let mut temb = self
             .time_linear_2
             .forward(&self.time_linear_1.forward(&feats)?.silu()?)?;
+        if let Some(add) = instruction {
+            temb = (&temb + add.to_dtype(temb.dtype())?)?;
+        }
         let silu_temb = temb.silu()?;
         let mut h = tokens.clone();
         for block in &self.dit_blocks {
@@ -632,17 +710,26 @@ impl ActionHead {
     /// Integrates from `noise` [B, k, A] to actions [B, k, A] with `num_inference_steps` Euler
     /// steps at t = i/N (bucket ⌊buckets·t⌋), embodiment 0. `state` [B, S]: S ≤ max_state_dim and
     /// A ≤ max_action_dim are zero-padded inside; the first A dims are returned.
-    pub fn sample(&self, vl: &Tensor, state: &Tensor, noise: &Tensor) -> Result<Tensor> {
+    /// `instruction`: the instruction summary [B, vl_dim], given exactly when the head
+    /// [`Self::reads_instruction`].
+    pub fn sample(
+        &self,
+        vl: &Tensor,
+        state: &Tensor,
+        noise: &Tensor,
+        instruction: Option<&Tensor>,
+    ) -> Result<Tensor> {
         let a = noise.dim(D::Minus1)?;
         let state = pad_last(state, self.cfg.max_state_dim, "state")?;
         let mut x = pad_last(noise, self.cfg.max_action_dim, "noise")?;
         let vl = self.encode_vl(vl)?;
         let b = x.dim(0)?;
+        let cond = self.conditioning(instruction, b)?;
         let n = self.cfg.num_inference_steps;
         let dt = 1.0 / n as f64;
         for i in 0..n {
             let bucket = Self::inference_bucket(i, n, self.cfg.num_timestep_buckets);
-            let v = self.velocity_at(&vl, &state, None, &x, &vec![bucket; b], 0)?;
+            let v = self.velocity_at(&vl, &state, None, &x, &vec![bucket; b], 0, cond.as_ref())?;
             x = (x + (v * dt)?)?;
         }
         x.narrow(D::Minus1, 0, a)
@@ -678,13 +765,14 @@ impl ActionHead {
         t: &Tensor,
         position_weights: Option<&Tensor>,
     ) -> Result<Tensor> {
-        self.masked_flow_matching_loss(vl, state, None, actions, noise, t, position_weights)
+        self.masked_flow_matching_loss(vl, state, None, actions, noise, t, position_weights, None)
     }
 
     /// [`Self::flow_matching_loss`] with the squared error of chunk position i scaled by
     /// `position_weights[i]` ([k]; `None`: all 1; with weights of mean 1 the loss stays on the
     /// plain loss's scale, `hamlet train --lead-weight`), and with the state token of the samples
-    /// that `state_masked` [B] marks 1 replaced by the mask token (GR00T N1.6's state dropout).
+    /// that `state_masked` [B] marks 1 replaced by the mask token (GR00T N1.6's state dropout);
+    /// `instruction` as in [`Self::sample`].
     #[allow(clippy::too_many_arguments)]
     pub fn masked_flow_matching_loss(
         &self,
@@ -695,6 +783,7 @@ impl ActionHead {
         noise: &Tensor,
         t: &Tensor,
         position_weights: Option<&Tensor>,
+        instruction: Option<&Tensor>,
     ) -> Result<Tensor> {
         if actions.dims() != noise.dims() {
             candle_core::bail!(
@@ -722,8 +811,9 @@ impl ActionHead {
         let x_t = (noise_p.broadcast_mul(&(1.0 - &tt)?)? + actions_p.broadcast_mul(&tt)?)?;
         let target = (actions - noise)?;
         let vl = self.encode_vl(vl)?;
+        let cond = self.conditioning(instruction, b)?;
         let pred = self
-            .velocity_at(&vl, &state, state_masked, &x_t, &buckets, 0)?
+            .velocity_at(&vl, &state, state_masked, &x_t, &buckets, 0, cond.as_ref())?
             .narrow(D::Minus1, 0, a)?;
         let sq = (pred - target)?.sqr()?;
         match position_weights {
@@ -899,18 +989,119 @@ mod tests {
         ))
     }
 
+    fn var(varmap: &VarMap, name: &str) -> Result<candle_core::Var> {
+        varmap
+            .data()
+            .lock()
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?
+            .get(name)
+            .cloned()
+            .ok_or_else(|| candle_core::Error::Msg(format!("no variable {name}")))
+    }
+
+    /// The plain head of `head_with_weight_scale(.., 1.0)` and, over the same variables, the
+    /// same head with the instruction projection added (fresh, so zero).
+    fn plain_and_conditioned() -> Result<(ActionHead, ActionHead, VarMap)> {
+        let (plain, varmap) = head_with_weight_scale(&small_cfg(), 1.0)?;
+        let mut cfg = small_cfg();
+        cfg.instruction_conditioning = true;
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let conditioned = ActionHead::new(&cfg, VL, vb.pp("action_head"))?;
+        Ok((plain, conditioned, varmap))
+    }
+
+    #[test]
+    fn the_instruction_reaches_the_actions_through_its_projection_only_once_trained() -> Result<()>
+    {
+        let (plain, conditioned, varmap) = plain_and_conditioned()?;
+        assert!(conditioned.reads_instruction() && !plain.reads_instruction());
+        let dev = Device::Cpu;
+        let (vl, state, noise) = inputs(2)?;
+        let summary = Tensor::randn(0f32, 1.0, (2, VL), &dev)?;
+        let before = plain.sample(&vl, &state, &noise, None)?;
+        // A fresh projection is zero: the actions are the plain head's, bit for bit.
+        let fresh = conditioned.sample(&vl, &state, &noise, Some(&summary))?;
+        assert_eq!(max_abs_diff(&before, &fresh)?, 0.0);
+        let w = var(&varmap, "action_head.instruction_proj.weight")?;
+        w.set(&Tensor::randn(0f32, 0.5, w.dims(), &dev)?)?;
+        let told = conditioned.sample(&vl, &state, &noise, Some(&summary))?;
+        let told_otherwise = conditioned.sample(&vl, &state, &noise, Some(&summary.neg()?))?;
+        assert!(
+            max_abs_diff(&before, &told)? > 1e-3,
+            "the instruction does not reach the actions"
+        );
+        assert!(
+            max_abs_diff(&told, &told_otherwise)? > 1e-3,
+            "two instructions act alike"
+        );
+        // Each row reads its own instruction.
+        let row1 = conditioned.sample(
+            &vl.narrow(0, 1, 1)?,
+            &state.narrow(0, 1, 1)?,
+            &noise.narrow(0, 1, 1)?,
+            Some(&summary.narrow(0, 1, 1)?),
+        )?;
+        assert!(max_abs_diff(&row1, &told.narrow(0, 1, 1)?)? < 1e-4);
+        // What each head needs is checked, with a message naming it.
+        let err = |r: Result<Tensor>| r.unwrap_err().to_string();
+        let missing = err(conditioned.sample(&vl, &state, &noise, None));
+        assert!(
+            missing.contains("needs the instruction summary"),
+            "{missing}"
+        );
+        let wide = Tensor::zeros((2, VL + 1), DType::F32, &dev)?;
+        let shape = err(conditioned.sample(&vl, &state, &noise, Some(&wide)));
+        assert!(
+            shape.contains("instruction summary: expected [2, 24]"),
+            "{shape}"
+        );
+        let extra = err(plain.sample(&vl, &state, &noise, Some(&summary)));
+        assert!(
+            extra.contains("without action_head.instruction_conditioning"),
+            "{extra}"
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn a_zero_instruction_projection_gets_a_gradient() -> Result<()> {
+        let (_, conditioned, varmap) = plain_and_conditioned()?;
+        let dev = Device::Cpu;
+        let (vl, state, actions) = inputs(2)?;
+        let noise = Tensor::randn(0f32, 1.0, actions.dims(), &dev)?;
+        let t = Tensor::new(&[0.3f32, 0.9], &dev)?;
+        let summary = Tensor::randn(0f32, 1.0, (2, VL), &dev)?;
+        let loss = conditioned.masked_flow_matching_loss(
+            &vl,
+            &state,
+            None,
+            &actions,
+            &noise,
+            &t,
+            None,
+            Some(&summary),
+        )?;
+        let grads = loss.backward()?;
+        let w = var(&varmap, "action_head.instruction_proj.weight")?;
+        let g = grads
+            .get(w.as_tensor())
+            .expect("a gradient for the projection");
+        assert!(g.abs()?.sum_all()?.to_scalar::<f32>()? > 0.0);
+        Ok(())
+    }
+
     #[test]
     fn sample_shapes_and_sensitivity_to_state_and_vl() -> Result<()> {
         let (h, _) = head(&small_cfg())?;
         let (vl, state, noise) = inputs(2)?;
-        let out = h.sample(&vl, &state, &noise)?;
+        let out = h.sample(&vl, &state, &noise, None)?;
         assert_eq!(out.dims(), &[2, 5, 4]);
-        let other_state = h.sample(&vl, &(&state + 1.0)?, &noise)?;
+        let other_state = h.sample(&vl, &(&state + 1.0)?, &noise, None)?;
         assert!(
             max_abs_diff(&out, &other_state)? > 1e-4,
             "state does not reach the actions"
         );
-        let other_vl = h.sample(&(&vl * -1.0)?, &state, &noise)?;
+        let other_vl = h.sample(&(&vl * -1.0)?, &state, &noise, None)?;
         assert!(
             max_abs_diff(&out, &other_vl)? > 1e-4,
             "VL features do not reach the actions"
@@ -925,12 +1116,13 @@ mod tests {
         // jumps of up to 8 % (seen in 1 of 300 runs), which would hide nothing but flake.
         let (h, _) = head_with_weight_scale(&small_cfg(), 1.0)?;
         let (vl, state, noise) = inputs(3)?;
-        let all = h.sample(&vl, &state, &noise)?;
+        let all = h.sample(&vl, &state, &noise, None)?;
         for row in 0..3 {
             let alone = h.sample(
                 &vl.narrow(0, row, 1)?,
                 &state.narrow(0, row, 1)?,
                 &noise.narrow(0, row, 1)?,
+                None,
             )?;
             let scale = all.abs()?.max_all()?.to_scalar::<f32>()?.max(1.0);
             let diff = max_abs_diff(&alone, &all.narrow(0, row, 1)?)?;
@@ -965,7 +1157,7 @@ mod tests {
             x = (x + (v * (1.0 / n as f64))?)?;
         }
         let manual = x.narrow(2, 0, 4)?;
-        assert!(max_abs_diff(&manual, &h.sample(&vl, &state, &noise)?)? < 1e-6);
+        assert!(max_abs_diff(&manual, &h.sample(&vl, &state, &noise, None)?)? < 1e-6);
         Ok(())
     }
 
@@ -1068,6 +1260,7 @@ mod tests {
                 &noise,
                 &t,
                 None,
+                None,
             )
             .unwrap_err()
             .to_string();
@@ -1078,7 +1271,7 @@ mod tests {
         let h = ActionHead::new(&cfg, VL, vb.pp("action_head"))?;
         let loss = |state: &Tensor, m: Option<[f32; 2]>| -> Result<f32> {
             let m = m.map(flags).transpose()?;
-            h.masked_flow_matching_loss(&vl, state, m.as_ref(), &actions, &noise, &t, None)?
+            h.masked_flow_matching_loss(&vl, state, m.as_ref(), &actions, &noise, &t, None, None)?
                 .to_scalar::<f32>()
         };
         // Nothing masked: the plain loss, bit for bit.
@@ -1130,7 +1323,7 @@ mod tests {
             .expect("the token var");
         let m = flags([1.0, 0.0])?;
         let grads = h
-            .masked_flow_matching_loss(&vl, &state, Some(&m), &actions, &noise, &t, None)?
+            .masked_flow_matching_loss(&vl, &state, Some(&m), &actions, &noise, &t, None, None)?
             .backward()?;
         let g = grads
             .get(token.as_tensor())
@@ -1144,6 +1337,7 @@ mod tests {
                 &actions,
                 &noise,
                 &t,
+                None,
                 None,
             )?
             .backward()?;
@@ -1236,12 +1430,14 @@ mod tests {
             &vl,
             &Tensor::zeros((1, 4), DType::F32, &dev)?,
             &Tensor::randn(0f32, 1.0, (1, 16, 4), &dev)?,
+            None,
         )?;
         assert_eq!(out.dims(), &[1, 16, 4]);
         let err = h.sample(
             &vl,
             &Tensor::zeros((1, 9), DType::F32, &dev)?,
             &Tensor::zeros((1, 16, 4), DType::F32, &dev)?,
+            None,
         );
         assert!(err.unwrap_err().to_string().contains("state: width 9"));
         let mut bad = cfg.action_head.clone();

@@ -151,6 +151,20 @@ impl Backbone {
         self.language.forward_embeds(&seq)
     }
 
+    /// The instruction on its own, for an instruction-conditioned action head
+    /// (`action_head.instruction_conditioning`): the mean of its token embeddings (the language
+    /// model's input, before any image is mixed in), scaled to unit RMS so that its size does
+    /// not depend on how far training has grown the embeddings. tokens [B, L] → [B, d].
+    pub fn instruction_summary(&self, tokens: &Tensor) -> Result<Tensor> {
+        let (_, l) = tokens.dims2()?;
+        if l == 0 {
+            bail!("instruction summary: the instruction has no tokens");
+        }
+        let mean = self.language.embed(tokens)?.mean(1)?;
+        let rms = (mean.sqr()?.mean_keepdim(1)? + 1e-6)?.sqrt()?;
+        mean.broadcast_div(&rms)
+    }
+
     /// Splits a [`Backbone::forward`] output (with moment tokens) into the prefix
     /// [B, S − n_m, d] and the moment outputs m'_t [B, n_m, d].
     pub fn split_moments(&self, features: &Tensor) -> Result<(Tensor, Tensor)> {
@@ -183,6 +197,27 @@ mod tests {
     fn images(b: usize, v: usize, seed_shift: f64) -> Result<Tensor> {
         (Tensor::rand(0f32, 1.0, (b, v, 64, 64, 3), &Device::Cpu)? * (1.0 - seed_shift))?
             + seed_shift / 2.0
+    }
+
+    #[test]
+    fn the_instruction_summary_is_the_mean_embedding_at_unit_rms() -> Result<()> {
+        let (bb, _, _) = tiny()?;
+        let dev = Device::Cpu;
+        let tokens = Tensor::new(&[[2u32, 3, 5], [2, 3, 6]], &dev)?;
+        let summary = bb.instruction_summary(&tokens)?;
+        assert_eq!(summary.dims(), &[2, bb.language().hidden_size()]);
+        let rms: Vec<f32> = summary.sqr()?.mean(1)?.sqrt()?.to_vec1()?;
+        // Unit RMS up to the 1e-6 floor, which against the tiny init's mean square (~1e-4: a
+        // mean of three N(0, 0.02²) rows) takes off ~0.4 %.
+        assert!(rms.iter().all(|r| (r - 1.0).abs() < 1e-2), "{rms:?}");
+        // The mean: the order of the words does not matter, a different word does.
+        let reordered = bb.instruction_summary(&Tensor::new(&[[5u32, 2, 3]], &dev)?)?;
+        assert!(max_abs_diff(&reordered, &summary.i(0..1)?)? < 1e-5);
+        assert!(max_abs_diff(&summary.i(0..1)?, &summary.i(1..2)?)? > 1e-2);
+        let empty = Tensor::zeros((1, 0), DType::U32, &dev)?;
+        let err = bb.instruction_summary(&empty).unwrap_err().to_string();
+        assert!(err.contains("has no tokens"), "{err}");
+        Ok(())
     }
 
     #[test]

@@ -196,6 +196,15 @@ pub struct ActionHeadConfig {
     /// it. Absent: the whole chunk.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub actions_per_call: Option<usize>,
+    /// Instruction conditioning (ours; GR00T reads the instruction only through the VL tokens):
+    /// the RMS-normalized mean of the instruction's token embeddings goes through
+    /// `action_head.instruction_proj` (Linear(language width → DiT width)) and is added to the
+    /// timestep embedding, so it modulates every DiT block (AdaLN) and the output. Why: in the
+    /// backbone's causal sequence the instruction reaches the moment tokens ~1 % apart between
+    /// Pick-and-Place Twice and Thrice (`instruction_features.py`), and no model trained without
+    /// this path told those two tasks apart. Absent in older configs: false.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub instruction_conditioning: bool,
 }
 
 fn one() -> f32 {
@@ -208,6 +217,10 @@ fn one_usize() -> usize {
 
 fn is_one(v: &usize) -> bool {
     *v == 1
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 /// Whether `scale` can be a start-noise scale (`inference_noise_scale`, `--noise-scale`).
@@ -353,6 +366,7 @@ impl PolicyConfig {
                 num_timestep_buckets: 1000,
                 inference_noise_scale: 1.0,
                 actions_per_call: None,
+                instruction_conditioning: false,
             },
             embodiment: EmbodimentConfig {
                 cameras: vec![

@@ -108,7 +108,20 @@ pub fn check_parity(
         let noise = f32(get(c, "action_head.input.noise")?).map_err(run(c))?;
         let expected = get(c, "action_head.output")?;
         let head = ActionHead::new(&cfg.action_head, d, vb.pp("action_head")).map_err(run(c))?;
-        let out = head.sample(&vl, &state, &noise).map_err(run(c))?;
+        // An instruction-conditioned head's fixture holds the instruction's token ids; the
+        // summary comes from the backbone's embeddings, as served.
+        let instruction = if head.reads_instruction() {
+            let tokens = get(c, "action_head.input.tokens")?
+                .to_dtype(DType::U32)
+                .map_err(run(c))?;
+            let backbone = Backbone::new(cfg, vb.clone()).map_err(run(c))?;
+            Some(backbone.instruction_summary(&tokens).map_err(run(c))?)
+        } else {
+            None
+        };
+        let out = head
+            .sample(&vl, &state, &noise, instruction.as_ref())
+            .map_err(run(c))?;
         reports.push(compare(c, &out, &expected, tolerance).map_err(run(c))?);
     }
     if reference.contains_key("backbone.input.images") {

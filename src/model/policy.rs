@@ -420,10 +420,18 @@ impl Policy {
             }
         };
         let head_started = Instant::now();
+        let instruction = if self.action_head.reads_instruction() {
+            Some(self.backbone.instruction_summary(&tokens)?)
+        } else {
+            None
+        };
         // The noise is `action_dim` wide, so the head returns exactly the real action dims.
-        let actions =
-            self.action_head
-                .sample(&conditioning, &stack(|p| &p.state)?, &stack(|p| &p.noise)?)?;
+        let actions = self.action_head.sample(
+            &conditioning,
+            &stack(|p| &p.state)?,
+            &stack(|p| &p.noise)?,
+            instruction.as_ref(),
+        )?;
         let action_dim = cfg.embodiment.action_dim;
         let served = self.actions_per_call();
         let head_time = head_started.elapsed();

@@ -109,6 +109,13 @@ pub struct TrainArgs {
     /// session 43 was trained).
     #[arg(long, env = "HAMLET_TRAIN_STATE_MASK_TOKEN")]
     pub state_mask_token: bool,
+    /// Give the action head the instruction directly (`action_head.instruction_conditioning`):
+    /// the mean of the instruction's token embeddings, through a projection that starts at zero
+    /// (`action_head.instruction_proj`, made when the init checkpoint lacks it), is added to the
+    /// DiT's timestep embedding. For tasks that differ only in their instruction
+    /// (Pick-and-Place Twice and Thrice); a checkpoint trained with it keeps it in later stages.
+    #[arg(long, env = "HAMLET_TRAIN_INSTRUCTION_CONDITIONING")]
+    pub instruction_conditioning: bool,
     /// Flow-matching stages: action dimensions that are rates (a velocity, e.g. `0,1,2` for the
     /// simulator's x, y, z), comma-separated. In the rows of a chunk that run past an episode's
     /// end they are 0 instead of the last action repeated, so the target holds the robot where
@@ -189,6 +196,7 @@ impl TrainArgs {
             freeze: Vec::new(),
             state_dropout: None,
             state_mask_token: false,
+            instruction_conditioning: false,
             hold_dims: Vec::new(),
             lead_weight: None,
             gripper_offsets: None,

@@ -43,7 +43,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::data::{DataError, FrameRef, LeRobotDataset, MultiDataset, SampleConfig};
-use crate::model::action_head::{ActionHead, MomentProjector, STATE_MASK_TOKEN};
+use crate::model::action_head::{ActionHead, MomentProjector, INSTRUCTION_PROJ, STATE_MASK_TOKEN};
 use crate::model::checkpoint::{init_tensors, Checkpoint, CheckpointError};
 use crate::model::config::{MemoryMode, PolicyConfig};
 use crate::model::memory::MemoryModule;
@@ -839,6 +839,15 @@ fn fresh_run(
     } else {
         0
     };
+    if args.instruction_conditioning {
+        if matches!(stage, Stage::Scene | Stage::Tcl) {
+            return Err(TrainError::Invalid(format!(
+                "--instruction-conditioning is a path into the action head; {stage} trains none \
+                 (use it with base, hamlet or multiframe)"
+            )));
+        }
+        ckpt.config.action_head.instruction_conditioning = true;
+    }
     let missing = MissingTensors {
         scene_out,
         memory_probe: memory_probe > 0.0,
@@ -884,6 +893,7 @@ fn fresh_run(
         freeze: args.freeze.clone(),
         state_dropout: args.state_dropout.unwrap_or(0.0),
         state_mask_token: args.state_mask_token,
+        instruction_conditioning: ckpt.config.action_head.instruction_conditioning,
         hold_dims: args.hold_dims.clone(),
         lead_weight: args.lead_weight,
         gripper_offsets,
@@ -1054,10 +1064,13 @@ fn fill_missing_tensors(
         stage == Stage::Scene && needs(scene::PROBE_PREFIX),
     );
     let memory_probe = stage == Stage::Hamlet && memory_probe && needs(MEMORY_PROBE_PREFIX);
-    let mask_token = state_mask_token
-        && matches!(stage, Stage::Base | Stage::Hamlet | Stage::Multiframe)
-        && needs(&format!("action_head.{STATE_MASK_TOKEN}"));
-    if !memory && !projector && !probe && !memory_probe && !mask_token {
+    let head_stage = matches!(stage, Stage::Base | Stage::Hamlet | Stage::Multiframe);
+    let mask_token =
+        state_mask_token && head_stage && needs(&format!("action_head.{STATE_MASK_TOKEN}"));
+    let instruction_proj = cfg.action_head.instruction_conditioning
+        && head_stage
+        && needs(&format!("action_head.{INSTRUCTION_PROJ}."));
+    if !memory && !projector && !probe && !memory_probe && !mask_token && !instruction_proj {
         return Ok(());
     }
     let made = init_tensors(seed, |vb| {
@@ -1077,6 +1090,9 @@ fn fill_missing_tensors(
         }
         if mask_token {
             ActionHead::init_state_mask_token(&cfg.action_head, vb.pp("action_head"))?;
+        }
+        if instruction_proj {
+            ActionHead::init_instruction_proj(d, &cfg.action_head, vb.pp("action_head"))?;
         }
         if memory_probe {
             MemoryProbe::new(

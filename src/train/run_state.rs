@@ -49,6 +49,10 @@ pub struct RunConfig {
     /// `--state-mask-token` (false when absent: runs saved before it existed zeroed the state).
     #[serde(default, skip_serializing_if = "is_false")]
     pub state_mask_token: bool,
+    /// The run's action head reads the instruction (`--instruction-conditioning`, or an init
+    /// checkpoint that had it; false when absent: runs saved before it existed had none).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub instruction_conditioning: bool,
     /// `--hold-dims` (empty when absent: runs saved before it existed repeated every dimension).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub hold_dims: Vec<usize>,
@@ -222,6 +226,12 @@ pub(super) fn check_resume(
         "state-mask-token",
         args.state_mask_token.then(|| show_mask(true)),
         show_mask(run.state_mask_token),
+    );
+    let show_on = |on: bool| if on { "on" } else { "off" }.to_string();
+    check(
+        "instruction-conditioning",
+        args.instruction_conditioning.then(|| show_on(true)),
+        show_on(run.instruction_conditioning),
     );
     // Compared as checked_data_repeat stores it: all ones is the plain run.
     let show_repeat = |r: &[u32]| {

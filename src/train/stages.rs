@@ -280,7 +280,7 @@ impl StageModel {
                         idx.iter().map(|&i| batch.samples[i].instruction.as_str()),
                     )?;
                     let conditioning = backbone.forward(&images, &tokens, !*multi_frame)?;
-                    flow.loss(head, &conditioning, idx)
+                    flow.loss(head, backbone, &conditioning, idx)
                 })?;
                 Ok(StepLoss {
                     loss,
@@ -303,7 +303,7 @@ impl StageModel {
                         .map(|&i| Tensor::cat(&[&feats[i].prefix, &feats[i].moments], 0))
                         .collect::<candle_core::Result<Vec<_>>>()?;
                     let conditioning = Tensor::stack(&rows, 0)?.to_dtype(backbone.dtype())?;
-                    flow.loss(head, &conditioning, idx)
+                    flow.loss(head, backbone, &conditioning, idx)
                 })?;
                 Ok(StepLoss {
                     loss,
@@ -362,6 +362,8 @@ struct FlowTargets {
     action_dim: usize,
     /// `StageInputs::position_weights` (a shared handle, not a copy).
     position_weights: Option<Tensor>,
+    /// Per sample, its instruction's token ids (what an instruction-conditioned head reads).
+    tokens: Vec<Vec<u32>>,
 }
 
 impl FlowTargets {
@@ -379,8 +381,10 @@ impl FlowTargets {
             horizon: k,
             action_dim: a,
             position_weights: inputs.position_weights.clone(),
+            tokens: Vec::new(),
         };
         for s in samples {
+            out.tokens.push(token_ids(inputs, &s.instruction)?.to_vec());
             if s.actions.len() != k * a {
                 return Err(TrainError::Invalid(format!(
                     "sample {:?} has {} action values; expected action_horizon {k} × action_dim {a}",
@@ -414,10 +418,12 @@ impl FlowTargets {
         Ok(out)
     }
 
-    /// Flow-matching loss of the samples `idx` under `conditioning` [len(idx), L, d].
+    /// Flow-matching loss of the samples `idx` under `conditioning` [len(idx), L, d]; the
+    /// backbone gives an instruction-conditioned head its instruction summaries.
     fn loss(
         &self,
         head: &ActionHead,
+        backbone: &Backbone,
         conditioning: &Tensor,
         idx: &[usize],
     ) -> Result<Tensor, TrainError> {
@@ -440,6 +446,23 @@ impl FlowTargets {
             .as_ref()
             .map(|m| Tensor::from_vec(idx.iter().map(|&i| m[i]).collect::<Vec<f32>>(), g, &dev))
             .transpose()?;
+        let instruction = if head.reads_instruction() {
+            // `idx` is one group of equal token counts (`weighted_groups`).
+            let len = self.tokens[idx[0]].len();
+            if idx.iter().any(|&i| self.tokens[i].len() != len) {
+                return Err(TrainError::Invalid(
+                    "instructions of one group differ in token count".into(),
+                ));
+            }
+            let flat: Vec<u32> = idx
+                .iter()
+                .flat_map(|&i| self.tokens[i].iter().copied())
+                .collect();
+            let ids = Tensor::from_vec(flat, (g, len), &dev)?;
+            Some(backbone.instruction_summary(&ids)?)
+        } else {
+            None
+        };
         Ok(head.masked_flow_matching_loss(
             conditioning,
             &state,
@@ -448,6 +471,7 @@ impl FlowTargets {
             &noise,
             &t,
             self.position_weights.as_ref(),
+            instruction.as_ref(),
         )?)
     }
 }
@@ -703,7 +727,7 @@ fn hamlet_loss(
         let current = MemoryModule::current_step(&mixed, n_m)?;
         let prefixes = Tensor::stack(&prefixes, 0)?.to_dtype(compute)?;
         let conditioning = Tensor::cat(&[&prefixes, &current], 1)?;
-        let flow_loss = flow.loss(head, &conditioning, idx)?;
+        let flow_loss = flow.loss(head, backbone, &conditioning, idx)?;
         let Some((probe, targets)) = probed else {
             return Ok(flow_loss);
         };

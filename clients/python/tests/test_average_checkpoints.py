@@ -78,7 +78,9 @@ def test_two_way_mean_is_half_the_sum_exactly(tmp_path, three):
         (["--weights", "0.5,0.6"], "sum to"),
         (["--weights", "1"], "1 numbers for 2 checkpoints"),
         (["--weights", "a,b"], "comma-separated numbers"),
-        (["--weights", "1.5,-0.5"], "finite and >= 0"),
+        (["--weights", "1.5,-0.5"], "must be >= 0 (--extrapolate allows"),
+        (["--weights", "nan,1", "--extrapolate"], "must be finite"),
+        (["--weights", "2,-0.5", "--extrapolate"], "sum to"),
     ],
 )
 def test_bad_weights_are_refused(tmp_path, three, capsys, extra, message):
@@ -86,6 +88,19 @@ def test_bad_weights_are_refused(tmp_path, three, capsys, extra, message):
     assert avg.main([str(dirs[0]), str(dirs[1]), str(tmp_path / "out"), *extra]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_extrapolate_takes_a_two_way_mean_apart(tmp_path, three):
+    # SOUP = (A + B) / 2 stored in f16; 2 * SOUP - A gives B back up to two f16 roundings.
+    dirs, exact = three
+    soup, back = tmp_path / "soup", tmp_path / "back"
+    assert avg.main([str(dirs[0]), str(dirs[1]), str(soup)]) == 0
+    assert avg.main([str(soup), str(dirs[0]), str(back), "--weights", "2,-1", "--extrapolate"]) == 0
+    got = load_file(back / "model.safetensors")
+    for name in ("w", "b"):
+        np.testing.assert_allclose(got[name].astype(np.float64), exact[1][name], rtol=2e-3, atol=2e-3)
+        # and it is not A, nor the soup
+        assert np.abs(got[name].astype(np.float64) - exact[0][name]).max() > 0.05
 
 
 def test_mismatched_checkpoints_are_refused(tmp_path, capsys):

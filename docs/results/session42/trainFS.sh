@@ -9,15 +9,16 @@
 # demonstrations end on the 0.03 circle, still moving. Do demonstrations that all end on the
 # exact pose bring the return onto it? (Session 41's LSS added settled sets beside the old
 # ones, so both endings were in its data.) Data: record_fs.sh.
-# Usage: [THREADS=N] [OUT=DIR] [STATE_DROPOUT=P] [LR=X] trainFS.sh [extra args]  (defaults runs/s42/FS, 0.3, 3e-5)
+# Usage: [THREADS=N] [OUT=DIR] [STATE_DROPOUT=P] [LR=X] [INIT=DIR] trainFS.sh [extra args]
+#   (defaults runs/s42/FS, 0.3, 3e-5, and the init below; session 45 passes INIT)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 [ -x target/release/hamlet ] || { echo "needs target/release/hamlet (cargo build --release)" >&2; exit 1; }
 [ -f runs/data/s42/.fs-done ] || { echo "needs the data: docs/results/session42/record_fs.sh" >&2; exit 1; }
 # The init is session 38's built-in model (`LSM` step 8000), shipped until session 44 made the
 # mean of it and FS0 the built-in model: its files are taken from the last commit that shipped it.
-INIT=runs/s42/builtin-f32
-if [ ! -f $INIT/model.safetensors ]; then
+INIT=${INIT:-runs/s42/builtin-f32}
+if [ "$INIT" = runs/s42/builtin-f32 ] && [ ! -f $INIT/model.safetensors ]; then
   mkdir -p runs/s42/lsm-f16
   for f in config.json model.safetensors stats.json tokenizer.json; do
     git show 67e6aec7b800cd4b96eb0db1070ad5ebe0720b7b:src/model/builtin/$f > runs/s42/lsm-f16/$f
