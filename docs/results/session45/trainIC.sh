@@ -10,7 +10,8 @@
 #   MODE=proj (default): only the projection trains, every other tensor frozen, lr 3e-4
 #                        (the policy stays SOUP0 but for what the instruction adds);
 #   MODE=full:           memory and head train too, lr 3e-5 (session 44's FS0 settings).
-# Usage: [THREADS=N] [MODE=proj|full] [LR=X] trainIC.sh [extra args] → runs/s45/IC-MODE
+# Usage: [THREADS=N] [MODE=proj|full] [LR=X] [OUT=DIR] trainIC.sh [extra args]
+#   → OUT (default runs/s45/IC-MODE)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 MODE=${MODE:-proj}
@@ -27,5 +28,5 @@ case $MODE in
   full) LR=${LR:-3e-5} ;;
   *) echo "MODE is proj or full, not $MODE" >&2; exit 2 ;;
 esac
-INIT=$INIT OUT=runs/s45/IC-$MODE STATE_DROPOUT=0 LR=$LR \
+INIT=$INIT OUT=${OUT:-runs/s45/IC-$MODE} STATE_DROPOUT=0 LR=$LR \
   exec bash docs/results/session42/trainFS.sh --instruction-conditioning "$@"
