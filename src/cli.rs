@@ -192,6 +192,10 @@ pub fn parameters_per_component(ckpt: &Checkpoint) -> BTreeMap<String, usize> {
         ("action_head.future_tokens", "action_head.tokens"),
         ("action_head.position_embedding", "action_head.tokens"),
         ("action_head.moment_to_repr.", "tcl_projector"),
+        (
+            "action_head.instruction_proj.",
+            "action_head.instruction_proj",
+        ),
     ];
     let mut counts = BTreeMap::new();
     for (name, t) in &ckpt.tensors {
@@ -294,11 +298,16 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
         mem.mask.as_str()
     );
     println!(
-        "action head    DiT {} blocks × {} heads, {} Euler steps, start noise × {}",
+        "action head    DiT {} blocks × {} heads, {} Euler steps, start noise × {}{}",
         c.action_head.dit_layers,
         c.action_head.dit_heads,
         c.action_head.num_inference_steps,
-        c.action_head.inference_noise_scale
+        c.action_head.inference_noise_scale,
+        if c.action_head.instruction_conditioning {
+            ", the instruction into the timestep embedding"
+        } else {
+            ""
+        }
     );
     println!("parameters");
     for (k, v) in &params {
