@@ -139,6 +139,27 @@ fn assert_frozen(stage: Stage, before: &HashMap<String, Tensor>, after: &HashMap
     );
 }
 
+/// One step's input for `policy`: every camera a uniform image of `pixel`, a fixed state.
+fn uniform_input(policy: &Policy, pixel: u8, tokens: Vec<u32>, noise_seed: u64) -> StepInput {
+    let images = policy
+        .config()
+        .embodiment
+        .cameras
+        .iter()
+        .map(|c| Rgb8Image {
+            height: c.height,
+            width: c.width,
+            data: vec![pixel; (c.height * c.width * 3) as usize],
+        })
+        .collect();
+    StepInput {
+        images,
+        state: vec![1.0, 0.0, 0.0, 0.0],
+        tokens,
+        noise_seed,
+    }
+}
+
 /// Loads the checkpoint as served and steps one episode twice.
 fn serve_two_steps(dir: &Path, mode: MemoryMode) {
     let policy = Policy::load(dir, None).expect("Policy::load of the trained checkpoint");
@@ -146,23 +167,7 @@ fn serve_two_steps(dir: &Path, mode: MemoryMode) {
     let mut memory = vec![policy.new_memory()];
     let tokens = policy.tokenize("pick the cube").expect("tokenize");
     for step in 0..2u64 {
-        let images = policy
-            .config()
-            .embodiment
-            .cameras
-            .iter()
-            .map(|c| Rgb8Image {
-                height: c.height,
-                width: c.width,
-                data: vec![(step * 40) as u8; (c.height * c.width * 3) as usize],
-            })
-            .collect();
-        let input = StepInput {
-            images,
-            state: vec![1.0, 0.0, 0.0, 0.0],
-            tokens: tokens.clone(),
-            noise_seed: step,
-        };
+        let input = uniform_input(&policy, (step * 40) as u8, tokens.clone(), step);
         let out = policy.step(&[input], &mut memory).expect("step");
         let k = policy.config().action_head.action_horizon;
         assert_eq!(out[0].actions.len(), k * 4);
@@ -951,23 +956,8 @@ fn the_state_mask_token_is_made_trained_saved_and_part_of_the_run() {
 
 /// One step of a fresh episode of `policy` with `instruction`, on fixed images and state.
 fn first_actions(policy: &Policy, instruction: &str) -> Vec<f32> {
-    let images = policy
-        .config()
-        .embodiment
-        .cameras
-        .iter()
-        .map(|c| Rgb8Image {
-            height: c.height,
-            width: c.width,
-            data: vec![90; (c.height * c.width * 3) as usize],
-        })
-        .collect();
-    let input = StepInput {
-        images,
-        state: vec![1.0, 0.0, 0.0, 0.0],
-        tokens: policy.tokenize(instruction).expect("tokenize"),
-        noise_seed: 7,
-    };
+    let tokens = policy.tokenize(instruction).expect("tokenize");
+    let input = uniform_input(policy, 90, tokens, 7);
     let mut memory = vec![policy.new_memory()];
     policy.step(&[input], &mut memory).expect("step")[0]
         .actions

@@ -448,17 +448,7 @@ impl FlowTargets {
             .transpose()?;
         let instruction = if head.reads_instruction() {
             // `idx` is one group of equal token counts (`weighted_groups`).
-            let len = self.tokens[idx[0]].len();
-            if idx.iter().any(|&i| self.tokens[i].len() != len) {
-                return Err(TrainError::Invalid(
-                    "instructions of one group differ in token count".into(),
-                ));
-            }
-            let flat: Vec<u32> = idx
-                .iter()
-                .flat_map(|&i| self.tokens[i].iter().copied())
-                .collect();
-            let ids = Tensor::from_vec(flat, (g, len), &dev)?;
+            let ids = ids_tensor(idx.iter().map(|&i| self.tokens[i].as_slice()))?;
             Some(backbone.instruction_summary(&ids)?)
         } else {
             None
@@ -537,11 +527,18 @@ fn tokens_tensor<'a>(
     inputs: &StageInputs,
     texts: impl Iterator<Item = &'a str>,
 ) -> Result<Tensor, TrainError> {
+    let ids = texts
+        .map(|text| token_ids(inputs, text))
+        .collect::<Result<Vec<_>, _>>()?;
+    ids_tensor(ids.into_iter())
+}
+
+/// Equal-length token id rows → [n, L] u32.
+fn ids_tensor<'a>(rows: impl Iterator<Item = &'a [u32]>) -> Result<Tensor, TrainError> {
     let mut flat = Vec::new();
     let mut n = 0;
     let mut len = None;
-    for text in texts {
-        let ids = token_ids(inputs, text)?;
+    for ids in rows {
         if *len.get_or_insert(ids.len()) != ids.len() {
             return Err(TrainError::Invalid(
                 "instructions of one group differ in token count".into(),
