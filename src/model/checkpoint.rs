@@ -57,8 +57,15 @@ pub enum CheckpointError {
     },
     #[error("{path}: {message}")]
     Invalid { path: PathBuf, message: String },
+    /// Not a `#[source]`: the message already carries it, and `{err:#}` would print it twice.
     #[error("cannot build the model from the checkpoint: {0}")]
-    Model(#[from] candle_core::Error),
+    Model(candle_core::Error),
+}
+
+impl From<candle_core::Error> for CheckpointError {
+    fn from(err: candle_core::Error) -> Self {
+        CheckpointError::Model(err)
+    }
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {

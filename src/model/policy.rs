@@ -61,7 +61,7 @@ pub struct StepOutput {
 
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
-    #[error("{0}")]
+    #[error(transparent)]
     Model(#[from] candle_core::Error),
     #[error(transparent)]
     Tokenizer(#[from] TokenizerError),

@@ -163,8 +163,9 @@ pub enum TrainError {
     Data(#[from] DataError),
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// Not a `#[source]`: the message already carries it, and `{err:#}` would print it twice.
     #[error("model: {0}")]
-    Model(#[from] candle_core::Error),
+    Model(candle_core::Error),
     #[error(transparent)]
     Optim(#[from] OptimError),
     #[error("{path}: {cause}")]
@@ -181,6 +182,12 @@ pub enum TrainError {
     State { path: PathBuf, message: String },
     #[error("{0}")]
     Invalid(String),
+}
+
+impl From<candle_core::Error> for TrainError {
+    fn from(err: candle_core::Error) -> Self {
+        TrainError::Model(err)
+    }
 }
 
 impl From<String> for TrainError {
@@ -1259,6 +1266,23 @@ mod tests {
             dataset,
             episode: 0,
             frame,
+        }
+    }
+
+    /// `hamlet` prints errors with `{err:#}`, which appends every source: a tensor error is
+    /// named once, by each layer that wraps it (train → checkpoint → optimizer → policy).
+    #[test]
+    fn tensor_errors_are_printed_once() {
+        let tensor = || candle_core::Error::Msg("checkpoint is missing tensor `w`".into());
+        let chain = |err: anyhow::Error| format!("{err:#}");
+        let printed = [
+            chain(TrainError::from(tensor()).into()),
+            chain(TrainError::from(CheckpointError::from(tensor())).into()),
+            chain(TrainError::from(OptimError::from(tensor())).into()),
+            chain(crate::model::policy::PolicyError::from(tensor()).into()),
+        ];
+        for line in printed {
+            assert_eq!(line.matches("missing tensor").count(), 1, "{line}");
         }
     }
 

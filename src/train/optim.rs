@@ -15,7 +15,7 @@ use candle_core::{DType, Device, Tensor, Var};
 
 #[derive(Debug, thiserror::Error)]
 pub enum OptimError {
-    #[error("{0}")]
+    #[error(transparent)]
     Tensor(#[from] candle_core::Error),
     #[error("{path}: {message}")]
     State { path: String, message: String },
