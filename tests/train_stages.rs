@@ -631,6 +631,29 @@ fn mistakes_are_named() {
         "{err}"
     );
 
+    // An init that lacks a tensor the stage builds names the init and the tensor, once.
+    let mut partial = Checkpoint::load(a.init.as_ref().expect("init")).expect("load init");
+    partial
+        .tensors
+        .retain(|name, _| !name.starts_with("action_head."));
+    let partial_dir = tmp.path().join("backbone-only");
+    partial.save(&partial_dir).expect("save");
+    let mut f = args(&data, tmp.path().join("partial-run"), 2, 4, 1e-3);
+    f.init = Some(partial_dir);
+    let err = format!(
+        "{:#}",
+        anyhow::Error::from(train(Stage::Base, &f).unwrap_err())
+    );
+    assert!(
+        err.contains("backbone-only") && err.contains("base stage"),
+        "{err}"
+    );
+    assert_eq!(
+        err.matches("missing tensor `action_head.").count(),
+        1,
+        "{err}"
+    );
+
     // As the binary prints it (`{:#}`, the whole chain): the file once, the OS error once.
     let mut e = args(&data, tmp.path().join("no-config-run"), 2, 4, 1e-3);
     let missing = tmp.path().join("no-such-config.json");

@@ -190,6 +190,20 @@ impl From<candle_core::Error> for TrainError {
     }
 }
 
+/// A model that cannot be built from its weights (a tensor missing or misshapen) is the fault of
+/// the checkpoint they came from: the error names it, as `hamlet serve` does.
+fn name_weights_source(err: TrainError, stage: Stage, dir: Option<&PathBuf>) -> TrainError {
+    match (err, dir) {
+        (TrainError::Model(cause), Some(dir)) => TrainError::State {
+            path: dir.clone(),
+            message: format!(
+                "cannot build the {stage} stage's model from this checkpoint: {cause}"
+            ),
+        },
+        (err, _) => err,
+    }
+}
+
 impl From<String> for TrainError {
     fn from(message: String) -> Self {
         TrainError::Invalid(message)
@@ -285,7 +299,13 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         ),
         None => None,
     };
-    let mut model = StageModel::build(stage, &cfg, &params)?;
+    let weights_from = if resuming {
+        Some(out)
+    } else {
+        args.init.as_ref()
+    };
+    let mut model = StageModel::build(stage, &cfg, &params)
+        .map_err(|e| name_weights_source(e, stage, weights_from))?;
     let inputs = attach_feature_store(args, inputs, &model, &ckpt, &cfg, &tokenizer_file, &data)?;
     let mut opt = AdamW::new(trainable.clone(), run.adamw)?;
     if resuming {
