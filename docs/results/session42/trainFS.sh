@@ -9,8 +9,9 @@
 # demonstrations end on the 0.03 circle, still moving. Do demonstrations that all end on the
 # exact pose bring the return onto it? (Session 41's LSS added settled sets beside the old
 # ones, so both endings were in its data.) Data: record_fs.sh.
-# Usage: [THREADS=N] [OUT=DIR] [STATE_DROPOUT=P] [LR=X] [INIT=DIR] [SEED=S] trainFS.sh [extra args]
-#   (defaults runs/s42/FS, 0.3, 3e-5, the init below, seed 29; session 45 passes INIT, 46 SEED)
+# Usage: [THREADS=N] [OUT=DIR] [STATE_DROPOUT=P] [LR=X] [INIT=DIR] [SEED=S] [HISTORY=T] trainFS.sh [extra args]
+#   (defaults runs/s42/FS, 0.3, 3e-5, the init below, seed 29, T = 8; session 45 passes INIT,
+#   46 SEED and HISTORY)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 [ -x target/release/hamlet ] || { echo "needs target/release/hamlet (cargo build --release)" >&2; exit 1; }
@@ -32,5 +33,5 @@ DATA=$(printf '%s\n' runs/data/s19/{clean,noisy}/{CoverAndStack,SwapCubes} runs/
   $S/gm/{PickPlaceTwice,PickPlaceThrice} | paste -sd,)
 # session28/trainL.sh's command (it checks for Z's DAgger rounds, which this mix leaves out)
 exec target/release/hamlet train hamlet --init $INIT --data "$DATA" \
-  --out "${OUT:-runs/s42/FS}" --history 8 --state-dropout "${STATE_DROPOUT:-0.3}" --lead-weight 4:3 --lr "${LR:-3e-5}" --warmup-ratio 0.05 --seed "${SEED:-29}" --steps 3000 \
+  --out "${OUT:-runs/s42/FS}" --history "${HISTORY:-8}" --state-dropout "${STATE_DROPOUT:-0.3}" --lead-weight 4:3 --lr "${LR:-3e-5}" --warmup-ratio 0.05 --seed "${SEED:-29}" --steps 3000 \
   --cache-dtype f16 --threads "${THREADS:-2}" --checkpoint-every 1000 --keep-checkpoints --feature-cache runs/fc --no-progress "$@"
