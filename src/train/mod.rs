@@ -192,14 +192,14 @@ impl From<candle_core::Error> for TrainError {
 
 /// A model that cannot be built from its weights (a tensor missing or misshapen) is the fault of
 /// the checkpoint they came from: the error names it, as `hamlet serve` does.
-fn name_weights_source(err: TrainError, stage: Stage, dir: Option<&PathBuf>) -> TrainError {
+fn name_weights_source(err: TrainError, stage: Stage, dir: Option<&Path>) -> TrainError {
     match (err, dir) {
-        (TrainError::Model(cause), Some(dir)) => TrainError::State {
-            path: dir.clone(),
+        (TrainError::Model(cause), Some(dir)) => TrainError::Checkpoint(CheckpointError::Invalid {
+            path: dir.to_path_buf(),
             message: format!(
                 "cannot build the {stage} stage's model from this checkpoint: {cause}"
             ),
-        },
+        }),
         (err, _) => err,
     }
 }
@@ -300,9 +300,9 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         None => None,
     };
     let weights_from = if resuming {
-        Some(out)
+        Some(out.as_path())
     } else {
-        args.init.as_ref()
+        args.init.as_deref()
     };
     let mut model = StageModel::build(stage, &cfg, &params)
         .map_err(|e| name_weights_source(e, stage, weights_from))?;

@@ -6,7 +6,7 @@ start_server() {
   shift 2
   target/release/hamlet serve --listen 127.0.0.1:$port --metrics-listen 127.0.0.1:$((port + 1000)) --threads 1 "$@" > "$log" 2>&1 &
   SERVER=$!
-  trap 'kill $SERVER' EXIT
+  trap 'kill $SERVER 2>/dev/null' EXIT
   for _ in $(seq 60); do
     # a server that refused its flags is gone at once: say why instead of waiting a minute
     kill -0 $SERVER 2>/dev/null || { echo "hamlet serve on port $port exited: $(tail -n 2 "$log")" >&2; return 1; }

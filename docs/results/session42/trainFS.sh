@@ -16,21 +16,11 @@ set -euo pipefail
 cd "$(dirname "$0")/../../.."
 [ -x target/release/hamlet ] || { echo "needs target/release/hamlet (cargo build --release)" >&2; exit 1; }
 [ -f runs/data/s42/.fs-done ] || { echo "needs the data: docs/results/session42/record_fs.sh" >&2; exit 1; }
-# The init is session 38's built-in model (`LSM` step 8000), shipped until session 44 made the
-# mean of it and FS0 the built-in model: its files are taken from the last commit that shipped it.
-INIT=${INIT:-runs/s42/builtin-f32}
-if [ "$INIT" = runs/s42/builtin-f32 ] && [ ! -f $INIT/model.safetensors ]; then
-  mkdir -p runs/s42/lsm-f16
-  for f in config.json model.safetensors stats.json tokenizer.json; do
-    git show 67e6aec7b800cd4b96eb0db1070ad5ebe0720b7b:src/model/builtin/$f > runs/s42/lsm-f16/$f
-  done
-  target/release/hamlet model convert runs/s42/lsm-f16 --out $INIT --dtype f32 > /dev/null
-fi
-S=runs/data/s41/settle
-DATA=$(printf '%s\n' runs/data/s19/{clean,noisy}/{CoverAndStack,SwapCubes} runs/data/s19/pm/{a,b} \
-  runs/data/s20/pm/SwapCubes runs/data/s38/gm/{CoverAndStack,SwapCubes} \
-  $S/{clean,noisy}/{PickPlaceTwice,PickPlaceThrice} $S/pm/{PickPlaceTwice,PickPlaceThrice-a,PickPlaceThrice-b} \
-  $S/gm/{PickPlaceTwice,PickPlaceThrice} | paste -sd,)
+. docs/results/session42/fs_common.sh
+# The init is session 38's built-in model (`LSM` step 8000) unless INIT says otherwise.
+INIT=${INIT:-$LSM_F32}
+[ "$INIT" != "$LSM_F32" ] || make_lsm_f32
+DATA=$FS_DATA
 # session28/trainL.sh's command (it checks for Z's DAgger rounds, which this mix leaves out)
 exec target/release/hamlet train hamlet --init $INIT --data "$DATA" \
   --out "${OUT:-runs/s42/FS}" --history "${HISTORY:-8}" --state-dropout "${STATE_DROPOUT:-0.3}" --lead-weight 4:3 --lr "${LR:-3e-5}" --warmup-ratio 0.05 --seed "${SEED:-29}" --steps 3000 \

@@ -14,8 +14,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 . .venv/bin/activate
-L=runs/s42/builtin-f32 B=runs/s46/lsm-backbone
-[ -f $L/model.safetensors ] || { echo "needs $L (docs/results/session46/train_parts.sh makes it)" >&2; exit 1; }
+. docs/results/session42/fs_common.sh
+make_lsm_f32
+L=$LSM_F32 B=runs/s46/lsm-backbone
 if [ ! -f $B/model.safetensors ]; then
   # a random-init checkpoint of the built-in model's config, its backbone (and the scene stage's
   # probes) replaced by the built-in model's, the normalization kept
@@ -33,11 +34,7 @@ print(f"{len(kept)} backbone and probe tensors from the built-in model's parent,
 PY
   rm -rf $B.init
 fi
-S=runs/data/s41/settle
-DATA=$(printf '%s\n' runs/data/s19/{clean,noisy}/{CoverAndStack,SwapCubes} runs/data/s19/pm/{a,b} \
-  runs/data/s20/pm/SwapCubes runs/data/s38/gm/{CoverAndStack,SwapCubes} \
-  $S/{clean,noisy}/{PickPlaceTwice,PickPlaceThrice} $S/pm/{PickPlaceTwice,PickPlaceThrice-a,PickPlaceThrice-b} \
-  $S/gm/{PickPlaceTwice,PickPlaceThrice} | paste -sd,)
+DATA=$FS_DATA
 for R in FB0:0 FB3:0.3; do
   N=${R%%:*}
   [ -f runs/s46/$N/model.safetensors ] && continue

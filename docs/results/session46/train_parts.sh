@@ -11,18 +11,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 T=docs/results/session42/trainFS.sh
-# the f32 init (LSM, from the last commit that shipped it), made here once: trainFS.sh makes it
-# when missing, and two runs starting together would race on it
-I=runs/s42/builtin-f32
-if [ ! -f $I/model.safetensors ]; then
-  mkdir -p runs/s42/lsm-f16
-  for f in config.json model.safetensors stats.json tokenizer.json; do
-    git show 67e6aec7b800cd4b96eb0db1070ad5ebe0720b7b:src/model/builtin/$f > runs/s42/lsm-f16/$f
-  done
-  target/release/hamlet model convert runs/s42/lsm-f16 --out $I --dtype f32 > /dev/null
-fi
-# --data order of trainFS.sh: s19 clean/{Cover,Swap}, noisy/{Cover,Swap}, pm/a, pm/b (Cover
-# place-miss), s20 pm/Swap, s38 gm/{Cover,Swap}, then the nine Pick-and-Place sets
+. docs/results/session42/fs_common.sh
+# the f32 init, made here once: trainFS.sh makes it when missing, and two runs starting
+# together would race on it
+make_lsm_f32
+# --data-repeat in FS_DATA's order (fs_common.sh): the five Cover-and-Stack sets twice
 COVER2=2,1,2,1,2,2,1,2,1,1,1,1,1,1,1,1,1,1
 [ -f runs/s46/FS0s31/step-003000/model.safetensors ] || \
   THREADS=1 STATE_DROPOUT=0 SEED=31 OUT=runs/s46/FS0s31 bash $T > runs/s46/FS0s31.log 2>&1 &
