@@ -226,6 +226,7 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
             "memory_mode": c.memory_mode.as_str(),
             "history_length": c.hamlet.history_length,
             "history_spacing": c.history_spacing(),
+            "history_offsets": c.history_offsets(),
             "moment_tokens": c.hamlet.moment_tokens,
             "action_horizon": c.action_head.action_horizon,
             "inference_noise_scale": c.action_head.inference_noise_scale,
@@ -248,8 +249,18 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
     }
     println!("model          {}", c.model_name);
     println!("memory mode    {}", c.memory_mode);
+    let recent = match c.hamlet.history_recent.as_slice() {
+        [] => String::new(),
+        r => format!(
+            " plus {} back",
+            r.iter()
+                .map(|o| format!("−{o}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
     println!(
-        "history        T = {} steps {} apart, n_m = {} moment tokens",
+        "history        T = {} steps {} apart{recent}, n_m = {} moment tokens",
         c.hamlet.history_length,
         c.history_spacing(),
         c.hamlet.moment_tokens

@@ -1607,10 +1607,9 @@ fn history_stride_changes_the_window_is_saved_served_and_checked() {
         Some(2)
     );
     let policy = Policy::load(&dir, None).expect("serve the strided checkpoint");
-    assert_eq!(
-        (policy.actions_per_call(), policy.new_memory().stride()),
-        (2, 1)
-    );
+    assert_eq!(policy.actions_per_call(), 2);
+    let consecutive: Vec<usize> = (0..policy.history_length()).rev().collect();
+    assert_eq!(policy.new_memory().offsets(), &consecutive[..]);
 
     let mut resume = args(&data, dir.clone(), 2, 6, 1e-3);
     resume.init = Some(init.clone());
@@ -1630,6 +1629,68 @@ fn history_stride_changes_the_window_is_saved_served_and_checked() {
         .to_string();
     assert!(
         err.contains("--history-stride") && err.contains("base"),
+        "{err}"
+    );
+}
+
+/// `--history-recent 2` adds a frame 2 steps back to the window of frames 4 apart (the
+/// horizon of `small_config`): the step-0 loss changes, the checkpoint stores the offset with
+/// an actions-per-call that reaches it (2, where the init served whole chunks of 4), serving
+/// reads that window, and resume, bad offsets and single-frame stages are refused.
+#[test]
+fn history_recent_adds_near_frames_is_saved_served_and_checked() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let run = |name: &str, recent: Option<Vec<usize>>| -> Result<(f64, PathBuf), String> {
+        let out = tmp.path().join(name);
+        let mut a = args(&data, out.clone(), 2, 6, 1e-3);
+        a.init = Some(init.clone());
+        a.history_recent = recent;
+        a.checkpoint_every = 0;
+        train(Stage::Hamlet, &a).map_err(|e| e.to_string())?;
+        Ok((TrainerState::load(&out).expect("state").log[0].loss, out))
+    };
+    let (plain, _) = run("plain", None).expect("the paper's window");
+    let (mixed, dir) = run("mixed", Some(vec![2])).expect("recent 2");
+    assert_ne!(
+        plain.to_bits(),
+        mixed.to_bits(),
+        "a recent frame gave the plain window's step-0 loss {plain}: the window did not change"
+    );
+    let cfg = Checkpoint::load(&dir).expect("load").config;
+    assert_eq!(cfg.hamlet.history_recent, vec![2]);
+    assert_eq!(cfg.history_offsets(), vec![8, 4, 2, 0]);
+    assert_eq!(cfg.action_head.actions_per_call, Some(2));
+    assert_eq!(
+        TrainerState::load(&dir).expect("state").run.history_recent,
+        vec![2]
+    );
+    let policy = Policy::load(&dir, None).expect("serve the mixed checkpoint");
+    assert_eq!(policy.history_length(), 4);
+    assert_eq!(policy.new_memory().offsets(), &[4, 2, 1, 0]);
+
+    let mut resume = args(&data, dir.clone(), 2, 6, 1e-3);
+    resume.init = Some(init.clone());
+    resume.resume = true;
+    resume.history_recent = Some(vec![1]);
+    let err = train(Stage::Hamlet, &resume)
+        .expect_err("another offset on resume")
+        .to_string();
+    assert!(err.contains("--history-recent 1 (saved: 2)"), "{err}");
+    let err = run("far", Some(vec![4])).expect_err("an offset at the spacing");
+    assert!(
+        err.contains("hamlet.history_recent") && err.contains("4 steps back"),
+        "{err}"
+    );
+    let mut single = args(&data, tmp.path().join("base"), 2, 6, 1e-3);
+    single.init = Some(init.clone());
+    single.history_recent = Some(vec![2]);
+    let err = train(Stage::Base, &single)
+        .expect_err("recent frames for a single-frame stage")
+        .to_string();
+    assert!(
+        err.contains("--history-recent") && err.contains("base"),
         "{err}"
     );
 }

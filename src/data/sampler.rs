@@ -50,11 +50,11 @@ pub struct SampleConfig {
     pub cameras: Vec<CameraSpec>,
     pub state_dim: usize,
     pub action_dim: usize,
-    /// T: frames per sample, the target frame included.
-    pub history_length: usize,
-    /// Frames between consecutive history frames: [`PolicyConfig::history_spacing`] (the
-    /// action horizon k unless the config's `hamlet.history_stride` says otherwise).
-    pub history_stride: usize,
+    /// Frames back of each frame of a sample, oldest first, the target frame (0) last:
+    /// [`PolicyConfig::history_offsets`] (T frames the history spacing apart, the spacing
+    /// being the action horizon k unless `hamlet.history_stride` says otherwise, plus any
+    /// `hamlet.history_recent` frames).
+    pub history_offsets: Vec<usize>,
     /// k: actions per target chunk.
     pub action_horizon: usize,
     /// Minimum |Δt| between a TCL anchor and its hard negative (DESIGN: the action horizon).
@@ -72,8 +72,7 @@ impl SampleConfig {
             cameras: cfg.embodiment.cameras.clone(),
             state_dim: cfg.embodiment.state_dim,
             action_dim: cfg.embodiment.action_dim,
-            history_length: cfg.hamlet.history_length,
-            history_stride: cfg.history_spacing(),
+            history_offsets: cfg.hamlet.window_offsets(cfg.history_spacing()),
             action_horizon: k,
             negative_min_gap: k,
             pad_hold_dims: Vec::new(),
@@ -84,9 +83,16 @@ impl SampleConfig {
 /// Frame indices of a T-frame sample for target `frame`: `frame − (T−1)·stride, …, frame`,
 /// oldest first, each clamped at 0.
 pub fn history_frames(frame: usize, history_length: usize, stride: usize) -> Vec<usize> {
-    (0..history_length)
-        .rev()
-        .map(|back| frame.saturating_sub(back * stride))
+    let offsets: Vec<usize> = (0..history_length).rev().map(|j| j * stride).collect();
+    frames_back(frame, &offsets)
+}
+
+/// Frame indices `frame − offset` for each of `offsets` (frames back, oldest first), each
+/// clamped at 0 (the episode start).
+pub fn frames_back(frame: usize, offsets: &[usize]) -> Vec<usize> {
+    offsets
+        .iter()
+        .map(|&back| frame.saturating_sub(back))
         .collect()
 }
 
@@ -201,12 +207,13 @@ impl MultiDataset {
                 problem: "training needs at least one dataset".into(),
             });
         }
-        if cfg.history_length == 0 || cfg.action_horizon == 0 {
+        if cfg.history_offsets.last() != Some(&0) || cfg.action_horizon == 0 {
             return Err(DataError::Incompatible {
                 path: datasets[0].root().into(),
                 problem: format!(
-                    "history_length {} and action_horizon {} must be at least 1",
-                    cfg.history_length, cfg.action_horizon
+                    "history offsets {:?} must end at the target frame (0) and action_horizon {} \
+                     must be at least 1",
+                    cfg.history_offsets, cfg.action_horizon
                 ),
             });
         }
@@ -379,7 +386,7 @@ impl MultiDataset {
     pub fn sample_without_images(&self, at: FrameRef) -> Result<Sample, DataError> {
         let d = self.check(at)?;
         let ep = &d.episodes()[at.episode];
-        let frames = history_frames(at.frame, self.cfg.history_length, self.cfg.history_stride)
+        let frames = frames_back(at.frame, &self.cfg.history_offsets)
             .into_iter()
             .map(|frame| FrameRef { frame, ..at })
             .collect();
@@ -546,12 +553,28 @@ mod tests {
 
     #[test]
     fn the_sample_spacing_is_the_configs_history_stride_else_the_horizon() {
-        assert_eq!(tiny_cfg().history_stride, 16);
+        assert_eq!(tiny_cfg().history_offsets, vec![48, 32, 16, 0]);
         let mut cfg = PolicyConfig::tiny();
         cfg.hamlet.history_stride = Some(4);
         let sc = SampleConfig::from_policy(&cfg);
-        assert_eq!((sc.history_stride, sc.action_horizon), (4, 16));
+        assert_eq!(
+            (sc.history_offsets, sc.action_horizon),
+            (vec![12, 8, 4, 0], 16)
+        );
         assert_eq!(sc.negative_min_gap, 16, "TCL's gap stays the horizon");
+    }
+
+    #[test]
+    fn recent_entries_are_sampled_between_the_spaced_ones_and_the_target() {
+        let mut cfg = PolicyConfig::tiny();
+        cfg.hamlet.history_recent = vec![4];
+        let sc = SampleConfig::from_policy(&cfg);
+        assert_eq!(sc.history_offsets, vec![48, 32, 16, 4, 0]);
+        assert_eq!(
+            frames_back(100, &sc.history_offsets),
+            vec![52, 68, 84, 96, 100]
+        );
+        assert_eq!(frames_back(10, &sc.history_offsets), vec![0, 0, 0, 6, 10]);
     }
 
     #[test]

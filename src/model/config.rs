@@ -149,7 +149,29 @@ pub struct HamletConfig {
     /// reaching back only `(T − 1) · spacing` steps; see [`PolicyConfig::history_spacing`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub history_stride: Option<usize>,
+    /// Extra history entries this many steps back (each between 0 and the spacing), added
+    /// between the newest spaced entry and the current step: a mixed window such as
+    /// −48, −32, −16, −4, 0 keeps the paper's reach and also holds the last few steps, which
+    /// the spaced entries skip. Absent: none (the paper's window). See
+    /// [`PolicyConfig::history_offsets`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub history_recent: Vec<usize>,
     pub memory: MemoryConfig,
+}
+
+impl HamletConfig {
+    /// Steps back of each entry of the history window with the spaced entries `spacing`
+    /// apart, whatever the memory mode: see [`PolicyConfig::history_offsets`].
+    pub fn window_offsets(&self, spacing: usize) -> Vec<usize> {
+        let mut recent = self.history_recent.clone();
+        recent.sort_unstable_by(|a, b| b.cmp(a));
+        (1..self.history_length)
+            .rev()
+            .map(|j| j * spacing)
+            .chain(recent)
+            .chain([0])
+            .collect()
+    }
 }
 
 /// GR00T N1.5's flow-matching action head.
@@ -223,17 +245,43 @@ fn is_false(v: &bool) -> bool {
     !*v
 }
 
+/// Checks `hamlet.history_recent` against the history spacing: each offset strictly between
+/// 0 and the spacing (nearer than the newest spaced entry, and not the current step), no
+/// offset twice.
+pub fn check_history_recent(recent: &[usize], spacing: usize) -> Result<(), String> {
+    if let Some(o) = recent.iter().find(|&&o| o == 0 || o >= spacing) {
+        return Err(format!(
+            "hamlet.history_recent: {o} steps back is not between 1 and {} (recent entries \
+             lie between the current step and the newest entry {spacing} steps back)",
+            spacing - 1
+        ));
+    }
+    if let Some((i, o)) = recent
+        .iter()
+        .enumerate()
+        .find(|(i, o)| recent[..*i].contains(o))
+    {
+        return Err(format!(
+            "hamlet.history_recent: {o} steps back is given twice (entry {i}); expected distinct offsets"
+        ));
+    }
+    Ok(())
+}
+
 /// Whether `scale` can be a start-noise scale (`inference_noise_scale`, `--noise-scale`).
 pub fn is_valid_noise_scale(scale: f32) -> bool {
     scale.is_finite() && scale >= 0.0
 }
 
-/// Checks an actions-per-call setting against the chunk length `horizon`, the history length
-/// and the history's spacing in steps; the message names what was wrong and what was expected.
+/// Checks an actions-per-call setting against the chunk length `horizon` and the history's
+/// offsets in steps back, oldest first ([`PolicyConfig::history_offsets`]; `spacing` is the
+/// distance between its spaced entries): every offset must be a whole number of calls back,
+/// so that serving reads the frames the model was trained on. The message names what was
+/// wrong and what was expected.
 pub fn check_actions_per_call(
     k: usize,
     horizon: usize,
-    history_length: usize,
+    offsets: &[usize],
     spacing: usize,
 ) -> Result<(), String> {
     if k == 0 || k > horizon {
@@ -241,10 +289,16 @@ pub fn check_actions_per_call(
             "actions per call must be between 1 and the chunk length {horizon}, got {k}"
         ));
     }
-    if history_length > 1 && !spacing.is_multiple_of(k) {
+    if offsets.contains(&spacing) && !spacing.is_multiple_of(k) {
         return Err(format!(
             "actions per call must divide the history spacing {spacing} (the history is trained \
              {spacing} steps apart, so it reads every ({spacing} / actions per call)-th call), got {k}"
+        ));
+    }
+    if let Some(o) = offsets.iter().find(|&&o| !o.is_multiple_of(k)) {
+        return Err(format!(
+            "actions per call must divide every history offset; the entry {o} steps back \
+             (hamlet.history_recent) is not a whole number of calls of {k} actions"
         ));
     }
     Ok(())
@@ -338,6 +392,7 @@ impl PolicyConfig {
                 moment_tokens: 4,
                 history_length: 4,
                 history_stride: None,
+                history_recent: Vec::new(),
                 memory: MemoryConfig {
                     num_layers: 2,
                     num_heads: 4,
@@ -390,11 +445,20 @@ impl PolicyConfig {
         }
     }
 
-    /// Steps of history the policy reads: T in `hamlet` and `multi_frame`, 1 in `single_frame`.
+    /// Entries of history the policy reads, the current step included: T plus the
+    /// `hamlet.history_recent` entries in `hamlet` and `multi_frame`, 1 in `single_frame`.
     pub fn served_history_length(&self) -> usize {
+        self.history_offsets().len()
+    }
+
+    /// Steps back of each history entry, oldest first, the current step (0) last: the T − 1
+    /// spaced entries `(T − 1)·s … s` (s = [`PolicyConfig::history_spacing`]), then the
+    /// `hamlet.history_recent` entries, nearest last; `[0]` in `single_frame`. Training
+    /// samples these frames (clamped at the episode start) and serving reads the same calls.
+    pub fn history_offsets(&self) -> Vec<usize> {
         match self.memory_mode {
-            MemoryMode::SingleFrame => 1,
-            _ => self.hamlet.history_length,
+            MemoryMode::SingleFrame => vec![0],
+            _ => self.hamlet.window_offsets(self.history_spacing()),
         }
     }
 
@@ -477,6 +541,7 @@ impl PolicyConfig {
             h.history_stride != Some(0),
             "hamlet.history_stride must be at least 1 (steps between history entries)".into(),
         )?;
+        check_history_recent(&h.history_recent, self.history_spacing())?;
         check(h.memory.num_heads > 0 && l.hidden_size.is_multiple_of(h.memory.num_heads) && (l.hidden_size / h.memory.num_heads).is_multiple_of(2),
             format!("language.hidden_size {} must split into hamlet.memory.num_heads {} heads of even width", l.hidden_size, h.memory.num_heads))?;
         check(
@@ -536,7 +601,7 @@ impl PolicyConfig {
         check_actions_per_call(
             a.served_actions_per_call(),
             a.action_horizon,
-            self.served_history_length(),
+            &self.history_offsets(),
             self.history_spacing(),
         )
         .map_err(|e| format!("action_head.actions_per_call: {e}"))?;
@@ -665,5 +730,59 @@ mod tests {
         let back: PolicyConfig =
             serde_json::from_str(&serde_json::to_string(&cfg).unwrap()).unwrap();
         assert_eq!(back.hamlet.history_stride, Some(4));
+    }
+
+    #[test]
+    fn recent_history_entries_join_the_spaced_ones_and_set_what_a_call_may_serve() {
+        let mut cfg = PolicyConfig::tiny();
+        assert_eq!(
+            cfg.history_offsets(),
+            vec![48, 32, 16, 0],
+            "the paper's window"
+        );
+        let json = serde_json::to_value(&cfg).unwrap();
+        assert!(
+            json["hamlet"].get("history_recent").is_none(),
+            "written only when set"
+        );
+
+        cfg.hamlet.history_recent = vec![4, 8];
+        assert_eq!(cfg.history_offsets(), vec![48, 32, 16, 8, 4, 0]);
+        assert_eq!(cfg.served_history_length(), 6);
+        // Whole chunks cannot come back 8 (or 4) steps later; the oldest such entry is named.
+        let err = cfg.validate().unwrap_err();
+        assert!(
+            err.contains("actions_per_call") && err.contains("8 steps back"),
+            "{err}"
+        );
+        cfg.action_head.actions_per_call = Some(4);
+        cfg.validate().unwrap();
+        cfg.action_head.actions_per_call = Some(8);
+        assert!(cfg.validate().unwrap_err().contains("4 steps back"));
+
+        cfg.action_head.actions_per_call = Some(4);
+        for (bad, says) in [
+            (vec![16], "16 steps back"),
+            (vec![0], "0 steps back"),
+            (vec![4, 4], "twice"),
+        ] {
+            cfg.hamlet.history_recent = bad;
+            let err = cfg.validate().unwrap_err();
+            assert!(
+                err.contains("hamlet.history_recent") && err.contains(says),
+                "{err}"
+            );
+        }
+
+        cfg.hamlet.history_recent = vec![4];
+        let back: PolicyConfig =
+            serde_json::from_str(&serde_json::to_string(&cfg).unwrap()).unwrap();
+        assert_eq!(back.hamlet.history_recent, vec![4]);
+        cfg.memory_mode = MemoryMode::SingleFrame;
+        assert_eq!(
+            cfg.history_offsets(),
+            vec![0],
+            "a single frame reads no history"
+        );
     }
 }

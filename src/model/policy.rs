@@ -169,7 +169,7 @@ impl Policy {
         crate::model::config::check_actions_per_call(
             k,
             self.config.action_head.action_horizon,
-            self.history_length(),
+            &self.config.history_offsets(),
             self.config.history_spacing(),
         )?;
         self.config.action_head.actions_per_call = Some(k);
@@ -179,14 +179,6 @@ impl Policy {
     /// Actions returned per call (see [`Policy::set_actions_per_call`]).
     pub fn actions_per_call(&self) -> usize {
         self.config.action_head.served_actions_per_call()
-    }
-
-    /// Calls between two entries of a history window.
-    fn history_stride(&self) -> usize {
-        match self.config.memory_mode {
-            MemoryMode::SingleFrame => 1,
-            _ => self.config.history_spacing() / self.actions_per_call(),
-        }
     }
 
     /// The start-noise scale (see [`Policy::set_noise_scale`]).
@@ -217,9 +209,18 @@ impl Policy {
         self.config.served_history_length()
     }
 
-    /// A fresh, empty history for a new episode.
+    /// A fresh, empty history for a new episode: its window reads the calls
+    /// [`PolicyConfig::history_offsets`] steps back (a whole number of calls each, which
+    /// `actions_per_call` guarantees).
     pub fn new_memory(&self) -> EpisodeMemory {
-        EpisodeMemory::with_stride(self.history_length(), self.history_stride())
+        let k = self.actions_per_call();
+        EpisodeMemory::with_offsets(
+            self.config
+                .history_offsets()
+                .into_iter()
+                .map(|steps| steps / k)
+                .collect(),
+        )
     }
 
     pub fn tokenize(&self, instruction: &str) -> Result<Vec<u32>, TokenizerError> {
@@ -626,6 +627,21 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_mixed_window_reads_the_recent_calls_as_well() {
+        let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap();
+        ckpt.config.hamlet.history_recent = vec![4];
+        ckpt.config.action_head.actions_per_call = Some(4);
+        let mut p = Policy::from_checkpoint(&ckpt, None).unwrap();
+        assert_eq!(p.history_length(), 5);
+        assert_eq!(p.new_memory().offsets(), &[12, 8, 4, 1, 0]);
+        p.set_actions_per_call(2).unwrap();
+        assert_eq!(p.new_memory().offsets(), &[24, 16, 8, 2, 0]);
+        let err = p.set_actions_per_call(8).unwrap_err();
+        assert!(err.contains("4 steps back"), "{err}");
+        assert_eq!(p.actions_per_call(), 2, "a refused value changes nothing");
+    }
+
     /// With 8 of 16 actions per call, the history must skip the calls in between: a window of
     /// consecutive calls (what a whole-chunk memory would hold) gives other actions.
     #[test]
@@ -670,20 +686,21 @@ mod tests {
         // Without a history any length up to the chunk is fine.
         let mut single = policy(MemoryMode::SingleFrame);
         single.set_actions_per_call(5).unwrap();
-        assert_eq!(single.new_memory().stride(), 1);
+        assert_eq!(single.new_memory().offsets(), &[0]);
         // The checkpoint's recommendation is what a policy starts with.
         let mut ckpt = Checkpoint::random_init(&PolicyConfig::tiny(), 3).unwrap();
         ckpt.config.action_head.actions_per_call = Some(4);
         let q = Policy::from_checkpoint(&ckpt, None).unwrap();
-        assert_eq!((q.actions_per_call(), q.new_memory().stride()), (4, 4));
+        assert_eq!(q.actions_per_call(), 4);
+        assert_eq!(q.new_memory().offsets(), &[12, 8, 4, 0], "every 4th call");
         // Trained 8 steps apart: 2 calls of 4 actions between entries; 16 is then refused.
         ckpt.config.hamlet.history_stride = Some(8);
         let mut r = Policy::from_checkpoint(&ckpt, None).unwrap();
-        assert_eq!(r.new_memory().stride(), 2);
+        assert_eq!(r.new_memory().offsets(), &[6, 4, 2, 0]);
         let err = r.set_actions_per_call(16).unwrap_err();
         assert!(err.contains("history spacing 8"), "{err}");
         r.set_actions_per_call(8).unwrap();
-        assert_eq!(r.new_memory().stride(), 1);
+        assert_eq!(r.new_memory().offsets(), &[3, 2, 1, 0]);
     }
 
     #[test]

@@ -5,24 +5,26 @@
 //! `multi_frame` mode it is the call's preprocessed camera images ([V, H, W, 3]); in
 //! `single_frame` mode the window has length 1 and is never read.
 //!
-//! The window is T entries `stride` calls apart, the current call last. A policy trained on
-//! history frames k steps apart and served `k / stride` actions per call therefore sees its
-//! history at exactly the training offsets −(T−1)·k … −k, 0 (`--actions-per-call`); with
-//! stride 1 (whole chunks) the window is the last T calls.
+//! The window reads the calls a fixed number of calls back from the current one, oldest
+//! first: T entries `stride` calls apart in the paper's window, possibly with a few nearer
+//! ones (`hamlet.history_recent`). A policy trained on history frames k steps apart and served
+//! `k / stride` actions per call therefore sees its history at exactly the training offsets
+//! −(T−1)·k … −k, 0 (`--actions-per-call`); with stride 1 (whole chunks) the window is the last
+//! T calls.
 
 use std::collections::VecDeque;
 
 use candle_core::{Result, Tensor};
 
-/// The last `(capacity − 1) · stride + 1` entries of an episode, oldest first; the window reads
-/// every `stride`-th of them back from the newest.
+/// The last `max offset + 1` entries of an episode, oldest first; the window reads the entries
+/// its offsets (in calls back from the newest) name.
 ///
 /// Seeded at the first push by repeating that entry (the authors' inference code does the
 /// same, and it matches training samples clamped at the episode start).
 #[derive(Debug, Clone)]
 pub struct EpisodeMemory {
-    capacity: usize,
-    stride: usize,
+    /// Calls back of each window entry, strictly decreasing, ending at 0 (the current call).
+    offsets: Vec<usize>,
     entries: VecDeque<Tensor>,
     pushes: u64,
 }
@@ -35,28 +37,36 @@ impl EpisodeMemory {
 
     /// A window of `capacity` calls, `stride` calls apart.
     pub fn with_stride(capacity: usize, stride: usize) -> Self {
-        let capacity = capacity.max(1);
         let stride = stride.max(1);
+        Self::with_offsets((0..capacity.max(1)).rev().map(|j| j * stride).collect())
+    }
+
+    /// A window of the calls `offsets` back from the current one (in any order; repeats are
+    /// read once and the current call is always included).
+    pub fn with_offsets(mut offsets: Vec<usize>) -> Self {
+        offsets.push(0);
+        offsets.sort_unstable_by(|a, b| b.cmp(a));
+        offsets.dedup();
         EpisodeMemory {
-            capacity,
-            stride,
-            entries: VecDeque::with_capacity(Self::kept(capacity, stride)),
+            entries: VecDeque::with_capacity(offsets[0] + 1),
+            offsets,
             pushes: 0,
         }
     }
 
-    /// Entries held: the newest and the `(capacity − 1) · stride` calls before it.
-    fn kept(capacity: usize, stride: usize) -> usize {
-        (capacity - 1) * stride + 1
+    /// Entries held: the newest and the `max offset` calls before it.
+    fn kept(&self) -> usize {
+        self.offsets[0] + 1
     }
 
+    /// Entries in the window, the current call included.
     pub fn capacity(&self) -> usize {
-        self.capacity
+        self.offsets.len()
     }
 
-    /// Calls between two entries of the window.
-    pub fn stride(&self) -> usize {
-        self.stride
+    /// Calls back of each window entry, oldest first, 0 (the current call) last.
+    pub fn offsets(&self) -> &[usize] {
+        &self.offsets
     }
 
     /// True before the first step.
@@ -64,12 +74,13 @@ impl EpisodeMemory {
         self.entries.is_empty()
     }
 
-    /// How many distinct calls the window after the newest push holds (1 after the seed, at
-    /// most `capacity`).
+    /// How many window entries after the newest push are real calls rather than the seed
+    /// repeated for offsets reaching before the episode start (1 after the seed, at most
+    /// `capacity`).
     pub fn filled(&self) -> usize {
         match self.pushes {
             0 => 0,
-            p => (((p - 1) / self.stride as u64) as usize + 1).min(self.capacity),
+            p => self.offsets.iter().filter(|&&o| (o as u64) < p).count(),
         }
     }
 
@@ -77,24 +88,24 @@ impl EpisodeMemory {
     /// computes with this and commits with [`EpisodeMemory::push`] only once the step succeeded.
     pub fn window_with(&self, entry: &Tensor) -> Vec<Tensor> {
         if self.entries.is_empty() {
-            return vec![entry.clone(); self.capacity];
+            return vec![entry.clone(); self.capacity()];
         }
         // `entries` is full from the first push on, so every index below is in range: the
         // entry `back` calls before the one being added is at `len − back`.
         let len = self.entries.len();
-        let mut window: Vec<Tensor> = (1..self.capacity)
-            .rev()
-            .map(|j| self.entries[len - j * self.stride].clone())
-            .collect();
-        window.push(entry.clone());
-        window
+        self.offsets
+            .iter()
+            .map(|&back| match back {
+                0 => entry.clone(),
+                _ => self.entries[len - back].clone(),
+            })
+            .collect()
     }
 
     /// Appends `entry`, dropping the oldest; the first push fills the whole buffer with it.
     pub fn push(&mut self, entry: Tensor) {
-        let kept = Self::kept(self.capacity, self.stride);
         if self.entries.is_empty() {
-            self.entries.extend(std::iter::repeat_n(entry, kept));
+            self.entries.extend(std::iter::repeat_n(entry, self.kept()));
         } else {
             self.entries.pop_front();
             self.entries.push_back(entry);
@@ -102,12 +113,16 @@ impl EpisodeMemory {
         self.pushes += 1;
     }
 
-    /// The window after the newest push (the entries `stride` calls apart, newest last),
-    /// oldest first.
+    /// The window after the newest push (the entries its offsets name, newest last), oldest
+    /// first.
     pub fn entries(&self) -> impl Iterator<Item = &Tensor> {
-        // Once seeded the buffer always holds `(capacity − 1) · stride + 1` entries, so the
-        // oldest one is a window entry and so is every `stride`-th after it.
-        self.entries.iter().step_by(self.stride)
+        // Once seeded the buffer always holds `max offset + 1` entries, so every index is in
+        // range; before the first push it is empty and so is the window.
+        let len = self.entries.len();
+        let offsets = if len == 0 { &[][..] } else { &self.offsets[..] };
+        offsets
+            .iter()
+            .map(move |&back| &self.entries[len - 1 - back])
     }
 
     /// Bytes held by the buffer's tensors (what the `hamlet_episode_memory_bytes` gauge sums):
@@ -228,5 +243,51 @@ mod tests {
             assert_eq!(firsts(&plain), firsts(&strided));
             assert_eq!(plain.filled(), strided.filled());
         }
+    }
+
+    #[test]
+    fn a_mixed_window_reads_the_spaced_calls_and_the_recent_ones() {
+        // Calls 4 and 8 back (the spaced entries), 1 back (a recent one) and the current call.
+        let mut m = EpisodeMemory::with_offsets(vec![8, 4, 1]);
+        assert_eq!(m.offsets(), &[8, 4, 1, 0]);
+        assert_eq!(m.capacity(), 4);
+        let window = |m: &EpisodeMemory, v: f32| -> Vec<f32> {
+            m.window_with(&entry(v))
+                .iter()
+                .map(|t| t.to_vec2::<f32>().unwrap()[0][0])
+                .collect()
+        };
+        assert_eq!(window(&m, 0.0), vec![0.0; 4]);
+        m.push(entry(0.0));
+        assert_eq!(m.filled(), 1);
+        assert_eq!(window(&m, 1.0), vec![0.0, 0.0, 0.0, 1.0]);
+        for v in 1..=5 {
+            m.push(entry(v as f32));
+        }
+        // Call 6: 8 back is before the start (call 0, clamped), 4 back is call 2, 1 back call 5.
+        assert_eq!(window(&m, 6.0), vec![0.0, 2.0, 5.0, 6.0]);
+        // After call 5: 8 back clamps, 4 back is call 1, 1 back call 4.
+        assert_eq!(firsts(&m), vec![0.0, 1.0, 4.0, 5.0]);
+        assert_eq!(m.filled(), 3, "calls 1, 4, 5; the oldest entry is the seed");
+        for v in 6..=20 {
+            m.push(entry(v as f32));
+        }
+        assert_eq!(firsts(&m), vec![12.0, 16.0, 19.0, 20.0]);
+        assert_eq!(m.filled(), 4);
+        assert_eq!(
+            m.bytes(),
+            9 * 6 * 4,
+            "the calls between entries are held too"
+        );
+        assert_eq!(m.stacked().unwrap().unwrap().dims(), &[8, 3]);
+    }
+
+    #[test]
+    fn offsets_are_read_once_each_and_always_include_the_current_call() {
+        let m = EpisodeMemory::with_offsets(vec![2, 6, 2]);
+        assert_eq!(m.offsets(), &[6, 2, 0]);
+        assert_eq!(EpisodeMemory::with_stride(3, 2).offsets(), &[4, 2, 0]);
+        assert_eq!(EpisodeMemory::new(1).offsets(), &[0]);
+        assert_eq!(EpisodeMemory::with_offsets(vec![]).offsets(), &[0]);
     }
 }

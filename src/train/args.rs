@@ -77,6 +77,17 @@ pub struct TrainArgs {
     /// [default: the checkpoint's, else the action horizon].
     #[arg(long, env = "HAMLET_TRAIN_HISTORY_STRIDE")]
     pub history_stride: Option<usize>,
+    /// Extra history frames this many steps back, comma-separated, each between 1 and the
+    /// stride minus 1 (hamlet and multiframe): e.g. `4` gives the window −48, −32, −16, −4, 0.
+    /// Stored in the checkpoint's `hamlet.history_recent`; `--actions-per-call` must divide
+    /// each [default: the checkpoint's, else none].
+    #[arg(
+        long,
+        env = "HAMLET_TRAIN_HISTORY_RECENT",
+        value_delimiter = ',',
+        value_name = "STEPS,…"
+    )]
+    pub history_recent: Option<Vec<usize>>,
     /// Write a checkpoint every N steps (0: only at the end).
     #[arg(long, env = "HAMLET_TRAIN_CHECKPOINT_EVERY", default_value_t = 500)]
     pub checkpoint_every: u64,
@@ -189,6 +200,7 @@ impl TrainArgs {
             ema_decay: None,
             history: None,
             history_stride: None,
+            history_recent: None,
             checkpoint_every: 500,
             keep_checkpoints: false,
             stop_at: None,

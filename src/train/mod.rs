@@ -243,6 +243,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
         History {
             length: run.history_length,
             stride: run.history_stride,
+            recent: run.history_recent.clone(),
         },
         datasets,
         Feeding {
@@ -609,6 +610,7 @@ struct Feeding {
 struct History {
     length: usize,
     stride: Option<usize>,
+    recent: Vec<usize>,
 }
 
 /// The stage's model config, the sampled datasets and the inputs every loss reads.
@@ -633,18 +635,20 @@ fn prepare(
     let mut cfg = ckpt.config.clone();
     cfg.hamlet.history_length = history.length;
     cfg.hamlet.history_stride = history.stride;
+    cfg.hamlet.history_recent = history.recent;
     cfg.memory_mode = stage.memory_mode();
-    // A history spacing the served calls cannot keep (a whole chunk per call with entries 4
-    // steps apart) would serve another window than the trained one: serve one spacing's worth
-    // of actions per call instead, the most that keeps it.
-    let spacing = cfg.history_spacing();
-    if stage.uses_history()
-        && cfg.hamlet.history_length > 1
-        && !spacing.is_multiple_of(cfg.action_head.served_actions_per_call())
-    {
-        let most = spacing.min(cfg.action_head.action_horizon);
-        let k = (1..=most).rev().find(|k| spacing.is_multiple_of(*k));
-        cfg.action_head.actions_per_call = k;
+    // History offsets the served calls cannot keep (a whole chunk per call with entries 4
+    // steps apart) would serve another window than the trained one: serve the most actions
+    // per call that divides every offset instead.
+    if stage.uses_history() {
+        let offsets = cfg.history_offsets();
+        let served = cfg.action_head.served_actions_per_call();
+        if offsets.iter().any(|o| !o.is_multiple_of(served)) {
+            let k = (1..=cfg.action_head.action_horizon)
+                .rev()
+                .find(|k| offsets.iter().all(|o| o.is_multiple_of(*k)));
+            cfg.action_head.actions_per_call = k;
+        }
     }
     cfg.validate()
         .map_err(|m| TrainError::Invalid(format!("model config: {m}")))?;
@@ -657,7 +661,7 @@ fn prepare(
         .transpose()?;
     let mut sample_cfg = SampleConfig::from_policy(&cfg);
     if !stage.uses_history() {
-        sample_cfg.history_length = 1;
+        sample_cfg.history_offsets = vec![0];
     }
     if let Some(&dim) = hold_dims.iter().find(|&&d| d >= sample_cfg.action_dim) {
         return Err(TrainError::Invalid(format!(
@@ -748,6 +752,7 @@ pub fn evaluate(
     let history = History {
         length: ckpt.config.hamlet.history_length,
         stride: ckpt.config.hamlet.history_stride,
+        recent: ckpt.config.hamlet.history_recent.clone(),
     };
     let (gripper_offsets, memory_probe) = trained_scene_targets(checkpoint);
     let (cfg, data, inputs) = prepare(
@@ -900,6 +905,16 @@ fn fresh_run(
         }
         (_, None) => ckpt.config.hamlet.history_stride,
     };
+    let history_recent = match (stage.uses_history(), &args.history_recent) {
+        (true, Some(recent)) => recent.clone(),
+        (false, Some(_)) => {
+            return Err(TrainError::Invalid(format!(
+                "--history-recent is for the stages that read a history (hamlet, multiframe); \
+                 {stage} reads one frame"
+            )))
+        }
+        (_, None) => ckpt.config.hamlet.history_recent.clone(),
+    };
     let run = RunConfig {
         stage,
         total_steps: args.steps.unwrap_or(2000),
@@ -914,6 +929,7 @@ fn fresh_run(
         },
         history_length,
         history_stride,
+        history_recent,
         data: args.data.clone(),
         data_repeat: checked_data_repeat(&args.data, &args.data_repeat)?,
         init: args.init.clone(),

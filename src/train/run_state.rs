@@ -34,6 +34,9 @@ pub struct RunConfig {
     /// had that).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub history_stride: Option<usize>,
+    /// `--history-recent` as resolved (empty: none; runs saved before it existed had none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub history_recent: Vec<usize>,
     pub data: Vec<PathBuf>,
     /// `--data-repeat`, one count per `data` entry (empty: 1 each; runs saved before it existed
     /// had none).
@@ -258,6 +261,18 @@ pub(super) fn check_resume(
             "history-stride",
             args.history_stride.map(|k| show_stride(Some(k))),
             show_stride(run.history_stride),
+        );
+        let show_recent = |r: &[usize]| {
+            if r.is_empty() {
+                "none".to_string()
+            } else {
+                r.iter().map(usize::to_string).collect::<Vec<_>>().join(",")
+            }
+        };
+        check(
+            "history-recent",
+            args.history_recent.as_deref().map(show_recent),
+            show_recent(&run.history_recent),
         );
     }
     if args.data != run.data {
