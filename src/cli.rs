@@ -249,10 +249,13 @@ fn model_info(args: InfoArgs) -> anyhow::Result<()> {
     }
     println!("model          {}", c.model_name);
     println!("memory mode    {}", c.memory_mode);
-    let recent = match c.hamlet.history_recent.as_slice() {
+    // The recent entries in window order (oldest first), as the offsets the window reads.
+    let mut recent = c.hamlet.history_recent.clone();
+    recent.sort_unstable_by(|a, b| b.cmp(a));
+    let recent = match recent.as_slice() {
         [] => String::new(),
         r => format!(
-            " plus {} back",
+            " plus {} steps back",
             r.iter()
                 .map(|o| format!("−{o}"))
                 .collect::<Vec<_>>()

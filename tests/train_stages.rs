@@ -1669,6 +1669,24 @@ fn history_recent_adds_near_frames_is_saved_served_and_checked() {
     let policy = Policy::load(&dir, None).expect("serve the mixed checkpoint");
     assert_eq!(policy.history_length(), 4);
     assert_eq!(policy.new_memory().offsets(), &[4, 2, 1, 0]);
+    // `hamlet model info` shows the window a user will be served.
+    let info = |json: bool| -> String {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hamlet"));
+        cmd.args(["model", "info"]).arg(&dir);
+        if json {
+            cmd.arg("--json");
+        }
+        let out = cmd.output().expect("run hamlet model info");
+        assert!(out.status.success(), "{out:?}");
+        String::from_utf8(out.stdout).expect("utf-8")
+    };
+    assert!(
+        info(false).contains("T = 3 steps 4 apart plus −2 steps back"),
+        "{}",
+        info(false)
+    );
+    let json: serde_json::Value = serde_json::from_str(&info(true)).expect("model info JSON");
+    assert_eq!(json["history_offsets"], serde_json::json!([8, 4, 2, 0]));
 
     let mut resume = args(&data, dir.clone(), 2, 6, 1e-3);
     resume.init = Some(init.clone());
