@@ -80,13 +80,6 @@ impl SampleConfig {
     }
 }
 
-/// Frame indices of a T-frame sample for target `frame`: `frame − (T−1)·stride, …, frame`,
-/// oldest first, each clamped at 0.
-pub fn history_frames(frame: usize, history_length: usize, stride: usize) -> Vec<usize> {
-    let offsets: Vec<usize> = (0..history_length).rev().map(|j| j * stride).collect();
-    frames_back(frame, &offsets)
-}
-
 /// Frame indices `frame − offset` for each of `offsets` (frames back, oldest first), each
 /// clamped at 0 (the episode start).
 pub fn frames_back(frame: usize, offsets: &[usize]) -> Vec<usize> {
@@ -543,12 +536,13 @@ mod tests {
 
     #[test]
     fn history_offsets_step_by_k_and_clamp_at_the_episode_start() {
-        assert_eq!(history_frames(48, 4, 16), vec![0, 16, 32, 48]);
-        assert_eq!(history_frames(100, 4, 16), vec![52, 68, 84, 100]);
-        assert_eq!(history_frames(40, 4, 16), vec![0, 8, 24, 40]);
-        assert_eq!(history_frames(20, 4, 16), vec![0, 0, 4, 20]);
-        assert_eq!(history_frames(0, 4, 16), vec![0, 0, 0, 0]);
-        assert_eq!(history_frames(7, 1, 16), vec![7]);
+        let offsets = tiny_cfg().history_offsets;
+        assert_eq!(frames_back(48, &offsets), vec![0, 16, 32, 48]);
+        assert_eq!(frames_back(100, &offsets), vec![52, 68, 84, 100]);
+        assert_eq!(frames_back(40, &offsets), vec![0, 8, 24, 40]);
+        assert_eq!(frames_back(20, &offsets), vec![0, 0, 4, 20]);
+        assert_eq!(frames_back(0, &offsets), vec![0, 0, 0, 0]);
+        assert_eq!(frames_back(7, &[0]), vec![7]);
     }
 
     #[test]

@@ -149,7 +149,7 @@ pub struct HamletConfig {
     /// reaching back only `(T − 1) · spacing` steps; see [`PolicyConfig::history_spacing`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub history_stride: Option<usize>,
-    /// Extra history entries this many steps back (each between 0 and the spacing), added
+    /// Extra history entries this many steps back (each strictly between 0 and the spacing), added
     /// between the newest spaced entry and the current step: a mixed window such as
     /// −48, −32, −16, −4, 0 keeps the paper's reach and also holds the last few steps, which
     /// the spaced entries skip. Absent: none (the paper's window). See
