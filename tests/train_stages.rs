@@ -1364,6 +1364,84 @@ fn data_repeat_oversamples_and_is_checked() {
     assert!(err.to_string().contains("is 0"), "{err}");
 }
 
+/// `--trim-end` reads each episode as if recorded that many frames shorter: a run on 24-frame
+/// episodes trimmed by 8 is the run on the same episodes recorded 16 frames long, to the bit
+/// (statistics kept from the init, which is the one thing the left-out frames could still
+/// touch). The counts are stored, checked on resume, and a trim that empties an episode is
+/// refused naming it.
+#[test]
+fn trim_end_reads_episodes_as_recorded_shorter_and_is_checked() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let data = datasets(tmp.path());
+    let init = init_checkpoint(tmp.path(), &data);
+    let short = tmp.path().join("pick-16");
+    let eps: Vec<_> = (0..2)
+        .map(|i| synthetic_episode("pick the cube", 16, i as f32))
+        .collect();
+    write_dataset(&short, 10.0, &eps).expect("write the shorter recording");
+    let run = |name: &str, data: &[PathBuf], trim: Vec<usize>| {
+        let out = tmp.path().join(name);
+        let mut a = args(data, out.clone(), 3, 4, 1e-3);
+        a.init = Some(init.clone());
+        a.keep_stats = true;
+        a.trim_end = trim;
+        a.checkpoint_every = 0;
+        train(Stage::Base, &a).map(|r| (r, out))
+    };
+    let (trimmed, dir) = run("trimmed", &data, vec![8, 0]).expect("trimmed run");
+    let (recorded, recorded_dir) =
+        run("recorded", &[short, data[1].clone()], Vec::new()).expect("short run");
+    let (plain, _) = run("plain", &data, vec![0, 0]).expect("plain run");
+    assert_eq!(trimmed.first_loss.to_bits(), recorded.first_loss.to_bits());
+    let weights = |d: &Path| std::fs::read(d.join("model.safetensors")).expect("weights");
+    assert!(
+        weights(&dir) == weights(&recorded_dir),
+        "the trimmed run's weights differ from the shorter recording's"
+    );
+    assert!(
+        (trimmed.first_loss - plain.first_loss).abs() > 1e-7,
+        "trimming left the first batches' loss at {}",
+        plain.first_loss
+    );
+    assert_eq!(
+        TrainerState::load(&dir).expect("state").run.trim_end,
+        vec![8, 0]
+    );
+
+    let mut resume = args(&data, dir.clone(), 3, 4, 1e-3);
+    resume.init = Some(init.clone());
+    resume.keep_stats = true;
+    resume.resume = true;
+    resume.trim_end = vec![4, 0];
+    let err = train(Stage::Base, &resume)
+        .expect_err("another trim on resume")
+        .to_string();
+    assert!(err.contains("--trim-end 4,0 (saved: 8,0)"), "{err}");
+    resume.trim_end = Vec::new();
+    resume.data = vec![data[0].clone()];
+    let err = train(Stage::Base, &resume)
+        .expect_err("saved counts that no longer fit the data")
+        .to_string();
+    assert!(
+        err.contains("--trim-end for 2 --data directories and is resumed with 1"),
+        "{err}"
+    );
+
+    let err = run("empty", &data, vec![0, 28])
+        .expect_err("a trim as long as an episode")
+        .to_string();
+    assert!(
+        err.contains("episode 0 has 28 frames; trimming 28 from its end would leave none"),
+        "{err}"
+    );
+    let err = run("short", &data, vec![3]).expect_err("one count for two directories");
+    assert!(
+        err.to_string()
+            .contains("--trim-end has 1 counts for 2 --data directories"),
+        "{err}"
+    );
+}
+
 #[test]
 fn scene_probes_are_saved_with_their_target_normalization_and_keep_it() {
     let tmp = tempfile::tempdir().expect("tempdir");

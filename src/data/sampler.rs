@@ -14,6 +14,10 @@
 //!   stops at the success step, whose last action still moves at full speed) the dimensions in
 //!   [`SampleConfig::pad_hold_dims`] are 0 in those rows instead: the robot stays where the
 //!   demonstration ended.
+//! - Trimmed ends ([`MultiDataset::with_trim_end`], `train --trim-end`): a dataset's episodes
+//!   read as if each ended that many frames earlier. The left-out frames are neither targets
+//!   nor action rows (the last kept action repeats past the new end), but stay frames of the
+//!   episode for everything keyed by it (the feature cache's chunks, normalization statistics).
 //! - TCL: anchor = a frame, positive = the same frame augmented (each camera independently),
 //!   hard negative = a frame of the same episode at |Δt| ≥ k, uniform among all valid ones.
 //!   Frames with no valid negative (episodes shorter than k + 1) are not anchors.
@@ -188,6 +192,8 @@ pub struct MultiDataset {
     cfg: SampleConfig,
     /// Per dataset, per config camera: its position in the dataset's cameras.
     camera_index: Vec<Vec<usize>>,
+    /// Per dataset, frames left out at the end of each of its episodes.
+    trim_end: Vec<usize>,
 }
 
 impl MultiDataset {
@@ -251,10 +257,48 @@ impl MultiDataset {
             camera_index.push(idx);
         }
         Ok(MultiDataset {
+            trim_end: vec![0; datasets.len()],
             datasets,
             cfg,
             camera_index,
         })
+    }
+
+    /// Reads every episode of dataset `d` as if it ended `trim[d]` frames earlier (empty:
+    /// none). Every episode must keep at least one frame.
+    pub fn with_trim_end(mut self, trim: &[usize]) -> Result<Self, DataError> {
+        if trim.is_empty() {
+            return Ok(self);
+        }
+        if trim.len() != self.datasets.len() {
+            return Err(DataError::Incompatible {
+                path: self.datasets[0].root().into(),
+                problem: format!(
+                    "{} frame counts to trim for {} datasets: give one per dataset",
+                    trim.len(),
+                    self.datasets.len()
+                ),
+            });
+        }
+        for (d, &n) in self.datasets.iter().zip(trim) {
+            if let Some((e, ep)) = d
+                .episodes()
+                .iter()
+                .enumerate()
+                .find(|(_, ep)| ep.len() <= n)
+            {
+                return Err(DataError::Incompatible {
+                    path: ep.file.clone(),
+                    problem: format!(
+                        "episode {e} has {} frames; trimming {n} from its end would leave none \
+                         (a trim must be shorter than every episode of the dataset)",
+                        ep.len()
+                    ),
+                });
+            }
+        }
+        self.trim_end = trim.to_vec();
+        Ok(self)
     }
 
     pub fn datasets(&self) -> &[LeRobotDataset] {
@@ -280,9 +324,13 @@ impl MultiDataset {
         out
     }
 
-    /// Number of frames over all datasets.
+    /// Number of frames training draws from, over all datasets (trimmed ends left out).
     pub fn len(&self) -> usize {
-        self.datasets.iter().map(LeRobotDataset::num_frames).sum()
+        self.datasets
+            .iter()
+            .zip(&self.trim_end)
+            .map(|(d, &n)| d.num_frames() - n * d.episodes().len())
+            .sum()
     }
     pub fn is_empty(&self) -> bool {
         self.len() == 0
@@ -293,7 +341,8 @@ impl MultiDataset {
         let mut out = Vec::with_capacity(self.len());
         for (dataset, d) in self.datasets.iter().enumerate() {
             for (episode, ep) in d.episodes().iter().enumerate() {
-                out.extend((0..ep.len()).map(|frame| FrameRef {
+                let kept = ep.len() - self.trim_end[dataset];
+                out.extend((0..kept).map(|frame| FrameRef {
                     dataset,
                     episode,
                     frame,
@@ -329,8 +378,9 @@ impl MultiDataset {
             .collect()
     }
 
+    /// The episode's length as training reads it: its kept frames.
     fn episode_len(&self, f: FrameRef) -> usize {
-        self.datasets[f.dataset].episodes()[f.episode].len()
+        self.datasets[f.dataset].episodes()[f.episode].len() - self.trim_end[f.dataset]
     }
 
     fn check(&self, f: FrameRef) -> Result<&LeRobotDataset, DataError> {
@@ -379,11 +429,22 @@ impl MultiDataset {
     pub fn sample_without_images(&self, at: FrameRef) -> Result<Sample, DataError> {
         let d = self.check(at)?;
         let ep = &d.episodes()[at.episode];
+        if at.frame >= self.episode_len(at) {
+            return Err(DataError::Incompatible {
+                path: ep.file.clone(),
+                problem: format!(
+                    "frame {} is in the {} frames trimmed from the episode's end; no sample \
+                     targets them",
+                    at.frame, self.trim_end[at.dataset]
+                ),
+            });
+        }
         let frames = frames_back(at.frame, &self.cfg.history_offsets)
             .into_iter()
             .map(|frame| FrameRef { frame, ..at })
             .collect();
-        let (rows, action_is_pad) = action_rows(at.frame, self.cfg.action_horizon, ep.len());
+        let (rows, action_is_pad) =
+            action_rows(at.frame, self.cfg.action_horizon, self.episode_len(at));
         let mut actions: Vec<f32> = rows
             .iter()
             .flat_map(|&r| ep.action(r).iter().copied())
@@ -609,6 +670,98 @@ mod tests {
             assert_eq!(*row, [0.0, 1.0, 0.0, 0.0], "padded row {}", j + 5);
         }
         assert!(s.action_is_pad[5..].iter().all(|p| *p) && !s.action_is_pad[4]);
+    }
+
+    #[test]
+    fn a_trimmed_end_is_neither_target_nor_action_row_and_only_that_dataset_is_trimmed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let a = dataset(&tmp.path().join("a"), "pick the cube", &[40, 30], 1.0);
+        let b = dataset(&tmp.path().join("b"), "stack the cups", &[20], 5.0);
+        let m = MultiDataset::new(vec![a, b], tiny_cfg())
+            .unwrap()
+            .with_trim_end(&[16, 0])
+            .unwrap();
+        // 24 + 14 frames kept of dataset 0, all 20 of dataset 1
+        assert_eq!(m.len(), 24 + 14 + 20);
+        let frames = m.frames();
+        assert_eq!(frames.len(), m.len());
+        let last_of = |d: usize, e: usize| {
+            frames
+                .iter()
+                .filter(|f| f.dataset == d && f.episode == e)
+                .map(|f| f.frame)
+                .max()
+        };
+        assert_eq!(
+            (last_of(0, 0), last_of(0, 1), last_of(1, 0)),
+            (Some(23), Some(13), Some(19))
+        );
+        // frame 20 of the 40-frame episode: rows 20 … 23 are its own, then frame 23's repeats,
+        // exactly as for an episode recorded 24 frames long
+        let at = FrameRef {
+            dataset: 0,
+            episode: 0,
+            frame: 20,
+        };
+        let s = m.sample_without_images(at).unwrap();
+        let firsts: Vec<f32> = s.actions.chunks(4).map(|r| r[0]).collect();
+        assert_eq!(firsts[..4], [20.5, 21.5, 22.5, 23.5]);
+        assert!(firsts[4..].iter().all(|&x| x == 23.5));
+        assert_eq!(s.action_is_pad.iter().filter(|p| **p).count(), 12);
+        // the history still reaches back as before
+        assert_eq!(
+            s.frames.iter().map(|f| f.frame).collect::<Vec<_>>(),
+            vec![0, 0, 4, 20]
+        );
+        // a left-out frame is refused as a target, with the reason; its images stay readable
+        // (the feature cache computes whole chunks of the recorded episode)
+        let err = m
+            .sample_without_images(FrameRef { frame: 30, ..at })
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("frame 30 is in the 16 frames trimmed"),
+            "{err}"
+        );
+        assert!(m.images(FrameRef { frame: 39, ..at }).is_ok());
+        // TCL anchors and negatives see the kept frames only
+        assert!(m
+            .tcl_anchors()
+            .iter()
+            .all(|f| f.dataset == 1 || f.frame < if f.episode == 0 { 24 } else { 14 }));
+    }
+
+    #[test]
+    fn a_trim_must_leave_every_episode_a_frame_and_name_one_count_per_dataset() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = dataset(tmp.path(), "pick the cube", &[40, 16], 1.0);
+        let err = MultiDataset::new(vec![d.clone()], tiny_cfg())
+            .unwrap()
+            .with_trim_end(&[16])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("episode 1 has 16 frames; trimming 16 from its end would leave none"),
+            "{err}"
+        );
+        assert!(err.contains("episode_000001.parquet"), "{err}");
+        let err = MultiDataset::new(vec![d.clone()], tiny_cfg())
+            .unwrap()
+            .with_trim_end(&[1, 2])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("2 frame counts to trim for 1 datasets"),
+            "{err}"
+        );
+        // no trim, or 0, is the dataset as recorded
+        let whole = MultiDataset::new(vec![d.clone()], tiny_cfg()).unwrap();
+        let zero = MultiDataset::new(vec![d], tiny_cfg())
+            .unwrap()
+            .with_trim_end(&[0])
+            .unwrap();
+        assert_eq!(whole.frames(), zero.frames());
+        assert_eq!(whole.len(), 56);
     }
 
     #[test]

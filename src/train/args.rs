@@ -27,6 +27,17 @@ pub struct TrainArgs {
         value_name = "R,…"
     )]
     pub data_repeat: Vec<u32>,
+    /// Frames left out at the end of every episode of each --data directory, comma-separated in
+    /// --data's order, e.g. `0,16` [default: 0 each]: no sample targets them and the action
+    /// chunks stop before them, as if the episodes had been recorded that much shorter (a set
+    /// recorded with `hamlet_sim.record --settle 16` read as one without the settle steps).
+    #[arg(
+        long,
+        env = "HAMLET_TRAIN_TRIM_END",
+        value_delimiter = ',',
+        value_name = "N,…"
+    )]
+    pub trim_end: Vec<usize>,
     /// Output checkpoint directory; also holds trainer_state.json and optimizer.safetensors.
     #[arg(long, env = "HAMLET_TRAIN_OUT")]
     pub out: PathBuf,
@@ -186,6 +197,7 @@ impl TrainArgs {
         TrainArgs {
             data,
             data_repeat: Vec::new(),
+            trim_end: Vec::new(),
             out,
             init: None,
             config: "tiny".into(),

@@ -251,6 +251,7 @@ pub fn train(stage: Stage, args: &TrainArgs) -> Result<TrainReport, TrainError> 
             state_dropout: run.state_dropout,
             state_mask_token: run.state_mask_token,
             hold_dims: run.hold_dims.clone(),
+            trim_end: run.trim_end.clone(),
             lead_weight: run.lead_weight,
             gripper_offsets: run.gripper_offsets,
             memory_probe: run.memory_probe,
@@ -499,16 +500,20 @@ fn open_run(stage: Stage, args: &TrainArgs) -> Result<OpenedRun, TrainError> {
     let state = TrainerState::load(out)?;
     check_resume(stage, args, &state.run, &saved)?;
     // Other --data only warns (check_resume), but the saved counts must still fit it.
-    let counts = state.run.data_repeat.len();
-    if counts != 0 && counts != args.data.len() {
-        return Err(TrainError::State {
-            path: saved,
-            message: format!(
-                "the run was started with --data-repeat for {counts} --data directories \
-                 and is resumed with {}: resume with the run's datasets",
-                args.data.len()
-            ),
-        });
+    for (flag, counts) in [
+        ("--data-repeat", state.run.data_repeat.len()),
+        ("--trim-end", state.run.trim_end.len()),
+    ] {
+        if counts != 0 && counts != args.data.len() {
+            return Err(TrainError::State {
+                path: saved.clone(),
+                message: format!(
+                    "the run was started with {flag} for {counts} --data directories and is \
+                     resumed with {}: resume with the run's datasets",
+                    args.data.len()
+                ),
+            });
+        }
     }
     Ok(OpenedRun {
         datasets,
@@ -599,6 +604,8 @@ struct Feeding {
     state_dropout: f64,
     state_mask_token: bool,
     hold_dims: Vec<usize>,
+    /// Per dataset, frames left out at each episode's end (`--trim-end`; empty: none).
+    trim_end: Vec<usize>,
     lead_weight: Option<LeadWeight>,
     gripper_offsets: f64,
     memory_probe: f64,
@@ -627,6 +634,7 @@ fn prepare(
         state_dropout,
         state_mask_token,
         hold_dims,
+        trim_end,
         lead_weight,
         gripper_offsets,
         memory_probe,
@@ -690,7 +698,7 @@ fn prepare(
     } else {
         None
     };
-    let data = MultiDataset::new(datasets, sample_cfg)?;
+    let data = MultiDataset::new(datasets, sample_cfg)?.with_trim_end(&trim_end)?;
     let mut tokens = HashMap::new();
     for text in data.instructions() {
         let ids = ckpt
@@ -765,6 +773,7 @@ pub fn evaluate(
             state_dropout: 0.0, // the loss as served: the state always given
             state_mask_token: false,
             hold_dims: Vec::new(), // the data's own padding
+            trim_end: Vec::new(),  // and its whole episodes
             lead_weight: None,     // and every action of the chunk alike
             gripper_offsets,
             memory_probe,
@@ -932,6 +941,7 @@ fn fresh_run(
         history_recent,
         data: args.data.clone(),
         data_repeat: checked_data_repeat(&args.data, &args.data_repeat)?,
+        trim_end: checked_trim_end(&args.data, &args.trim_end)?,
         init: args.init.clone(),
         freeze: args.freeze.clone(),
         state_dropout: args.state_dropout.unwrap_or(0.0),
@@ -982,6 +992,28 @@ fn fresh_run(
         )));
     }
     Ok((run, ckpt))
+}
+
+/// `--trim-end` as stored: empty when every count is 0 (the plain run, which then keeps the
+/// trainer_state.json of runs made before the flag existed), else one count per dataset.
+/// Whether each episode keeps a frame is checked when the data is opened.
+fn checked_trim_end(data: &[PathBuf], trim: &[usize]) -> Result<Vec<usize>, TrainError> {
+    if trim.is_empty() {
+        return Ok(Vec::new());
+    }
+    if trim.len() != data.len() {
+        return Err(TrainError::Invalid(format!(
+            "--trim-end has {} counts for {} --data directories: give one per directory, in the \
+             same order (0 keeps a directory's episodes whole)",
+            trim.len(),
+            data.len()
+        )));
+    }
+    Ok(if trim.iter().all(|&n| n == 0) {
+        Vec::new()
+    } else {
+        trim.to_vec()
+    })
 }
 
 /// `--data-repeat` as stored: empty when every count is 1 (the plain run, which then keeps the
@@ -1333,6 +1365,20 @@ mod tests {
         assert_eq!(count(frame(1, 0)), 3);
         assert_eq!(count(frame(2, 0)), 2);
         assert_eq!(repeated_pool(pool.clone(), &[]), pool);
+    }
+
+    #[test]
+    fn trim_end_is_checked_against_the_data() {
+        let data: Vec<PathBuf> = vec!["a".into(), "b".into()];
+        assert_eq!(checked_trim_end(&data, &[]).unwrap(), Vec::<usize>::new());
+        // All zeros is the plain run, stored as such.
+        assert_eq!(
+            checked_trim_end(&data, &[0, 0]).unwrap(),
+            Vec::<usize>::new()
+        );
+        assert_eq!(checked_trim_end(&data, &[0, 16]).unwrap(), vec![0, 16]);
+        let err = checked_trim_end(&data, &[16]).unwrap_err().to_string();
+        assert!(err.contains("1 counts for 2 --data directories"), "{err}");
     }
 
     #[test]

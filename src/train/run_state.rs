@@ -42,6 +42,10 @@ pub struct RunConfig {
     /// had none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub data_repeat: Vec<u32>,
+    /// `--trim-end`, frames left out per `data` entry (empty: none; runs saved before it
+    /// existed had none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trim_end: Vec<usize>,
     pub init: Option<PathBuf>,
     /// Name prefixes frozen on top of the stage's own choice (`--freeze`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -248,6 +252,19 @@ pub(super) fn check_resume(
         "data-repeat",
         (!args.data_repeat.is_empty()).then(|| show_repeat(&args.data_repeat)),
         show_repeat(&run.data_repeat),
+    );
+    // Compared as checked_trim_end stores it: all zeros is the plain run.
+    let show_trim = |t: &[usize]| {
+        if t.iter().all(|&n| n == 0) {
+            "none".to_string()
+        } else {
+            t.iter().map(usize::to_string).collect::<Vec<_>>().join(",")
+        }
+    };
+    check(
+        "trim-end",
+        (!args.trim_end.is_empty()).then(|| show_trim(&args.trim_end)),
+        show_trim(&run.trim_end),
     );
     if stage.uses_history() {
         check(

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Session 49: fine-tunes of the built-in model (SOUP0, f32) with session 44's FS0 settings
+# (session42/trainFS.sh: session 42's data, --state-dropout 0, 3000 steps, lr 3e-5, seed 29),
+# as FS0 was of LSM before SOUP0 = ½ LSM + ½ FS0 gained on every seed. Variants (one thread
+# each, two side by side):
+#   FTp  FS0's data as it is: the control, and the half of the next mean
+#   FTt  the same with the 16 settle steps cut off every Pick-and-Place episode (--trim-end):
+#        session 41's settled sets are the built-in model's parent's Pick-and-Place sets with 16
+#        steps recorded after the success (onto the exact ready pose, then still); cut, they are
+#        those sets frame for frame. Every fine-tune on the settled sets stopped short of the
+#        ready pose and lost Twice (16–26 % full); the fine-tunes of session 39 on the unsettled
+#        ones kept it (LSMD 66–84 %).
+#   FTd  FTt plus dagger_cover.sh's Cover-and-Stack round, each of its two sets three times per
+#        pass (--data-repeat), so the round is ~15 % of the samples instead of ~5 %
+# Usage: [THREADS=N] trainFT.sh p|t|d → runs/s49/FT{p,t,d} (+ .log)
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+V=${1:?usage: trainFT.sh p|t|d}
+. docs/results/session42/fs_common.sh
+INIT=runs/s47/builtin-f32
+[ -f $INIT/model.safetensors ] || target/release/hamlet model convert src/model/builtin --out $INIT --dtype f32 > /dev/null
+DATA=$FS_DATA
+# FS_DATA: 9 Cover-and-Stack / Swap Cubes directories, then the 9 settled Pick-and-Place ones
+TRIM=0,0,0,0,0,0,0,0,0,16,16,16,16,16,16,16,16,16
+[ "$(echo "$FS_DATA" | tr , '\n' | grep -c settle)" = 9 ] || { echo "trainFT.sh: FS_DATA changed; fix TRIM" >&2; exit 1; }
+EXTRA=()
+case $V in
+  p) ;;
+  t) EXTRA=(--trim-end $TRIM) ;;
+  d)
+    [ -f runs/data/s49/r5/.done ] || { echo "needs the round: docs/results/session49/dagger_cover.sh" >&2; exit 1; }
+    DATA=$DATA,runs/data/s49/r5/CoverAndStack-a,runs/data/s49/r5/CoverAndStack-b
+    EXTRA=(--trim-end $TRIM,0,0 --data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t or d)" >&2; exit 2 ;;
+esac
+OUT=runs/s49/FT$V
+mkdir -p runs/s49
+exec target/release/hamlet train hamlet --init $INIT --data "$DATA" "${EXTRA[@]}" \
+  --out $OUT --history 8 --state-dropout 0 --lead-weight 4:3 --lr 3e-5 --warmup-ratio 0.05 --seed 29 --steps 3000 \
+  --cache-dtype f16 --threads "${THREADS:-1}" --checkpoint-every 1000 --keep-checkpoints --feature-cache runs/fc --no-progress \
+  > $OUT.log 2>&1
