@@ -12,10 +12,15 @@
 #        ones kept it (LSMD 66–84 %).
 #   FTd  FTt plus dagger_cover.sh's Cover-and-Stack round, each of its two sets three times per
 #        pass (--data-repeat), so the round is ~15 % of the samples instead of ~5 %
-# Usage: [THREADS=N] trainFT.sh p|t|d → runs/s49/FT{p,t,d} (+ .log)
+#   FTL  FTt's data and settings from the built-in model's parent LSM (session 38, step 8000)
+#        instead: FS0 as it would have been without the settle steps, for a mean with LSM as
+#        SOUP0 was made
+#   FTH  FTt at lr 1e-4 (session 44's FS0H: on the settled sets it reached Cover-and-Stack's best
+#        full success, 24 %, and lost Twice, 2 %)
+# Usage: [THREADS=N] trainFT.sh p|t|d|L|H → runs/s49/FT{p,t,d,L,H} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-V=${1:?usage: trainFT.sh p|t|d}
+V=${1:?usage: trainFT.sh p|t|d|L|H}
 . docs/results/session42/fs_common.sh
 INIT=runs/s47/builtin-f32
 [ -f $INIT/model.safetensors ] || target/release/hamlet model convert src/model/builtin --out $INIT --dtype f32 > /dev/null
@@ -27,15 +32,17 @@ EXTRA=()
 case $V in
   p) ;;
   t) EXTRA=(--trim-end $TRIM) ;;
+  L) EXTRA=(--trim-end $TRIM); make_lsm_f32; INIT=$LSM_F32 ;;
+  H) EXTRA=(--trim-end $TRIM); LR=1e-4 ;;
   d)
     [ -f runs/data/s49/r5/.done ] || { echo "needs the round: docs/results/session49/dagger_cover.sh" >&2; exit 1; }
     DATA=$DATA,runs/data/s49/r5/CoverAndStack-a,runs/data/s49/r5/CoverAndStack-b
     EXTRA=(--trim-end $TRIM,0,0 --data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t or d)" >&2; exit 2 ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L or H)" >&2; exit 2 ;;
 esac
 OUT=runs/s49/FT$V
 mkdir -p runs/s49
 exec target/release/hamlet train hamlet --init $INIT --data "$DATA" "${EXTRA[@]}" \
-  --out $OUT --history 8 --state-dropout 0 --lead-weight 4:3 --lr 3e-5 --warmup-ratio 0.05 --seed 29 --steps 3000 \
+  --out $OUT --history 8 --state-dropout 0 --lead-weight 4:3 --lr ${LR:-3e-5} --warmup-ratio 0.05 --seed 29 --steps 3000 \
   --cache-dtype f16 --threads "${THREADS:-1}" --checkpoint-every 1000 --keep-checkpoints --feature-cache runs/fc --no-progress \
   > $OUT.log 2>&1
