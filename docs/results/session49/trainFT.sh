@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Session 49: fine-tunes of the built-in model (SOUP0, f32) with session 44's FS0 settings
+# Session 49: fine-tunes of session 44's built-in model (SOUP0, f32, from git: soup0.sh) with session 44's FS0 settings
 # (session42/trainFS.sh: session 42's data, --state-dropout 0, 3000 steps, lr 3e-5, seed 29),
 # as FS0 was of LSM before SOUP0 = ½ LSM + ½ FS0 gained on every seed. Variants (one thread
 # each, two side by side):
@@ -17,13 +17,16 @@
 #        SOUP0 was made
 #   FTH  FTt at lr 1e-4 (session 44's FS0H: on the settled sets it reached Cover-and-Stack's best
 #        full success, 24 %, and lost Twice, 2 %)
-# Usage: [THREADS=N] trainFT.sh p|t|d|L|H → runs/s49/FT{p,t,d,L,H} (+ .log)
+#   FTS  FTt's data and settings from S1t (= ½ built-in model + ½ FTt, soup.sh), the next round
+#        of fine-tune-and-mean
+# Usage: [THREADS=N] trainFT.sh p|t|d|L|H|S → runs/s49/FT{p,t,d,L,H,S} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-V=${1:?usage: trainFT.sh p|t|d|L|H}
+V=${1:?usage: trainFT.sh p|t|d|L|H|S}
 . docs/results/session42/fs_common.sh
-INIT=runs/s47/builtin-f32
-[ -f $INIT/model.safetensors ] || target/release/hamlet model convert src/model/builtin --out $INIT --dtype f32 > /dev/null
+. docs/results/session49/soup0.sh
+make_soup0
+INIT=$SOUP0_F32
 DATA=$FS_DATA
 # FS_DATA: 9 Cover-and-Stack / Swap Cubes directories, then the 9 settled Pick-and-Place ones
 TRIM=0,0,0,0,0,0,0,0,0,16,16,16,16,16,16,16,16,16
@@ -34,11 +37,14 @@ case $V in
   t) EXTRA=(--trim-end $TRIM) ;;
   L) EXTRA=(--trim-end $TRIM); make_lsm_f32; INIT=$LSM_F32 ;;
   H) EXTRA=(--trim-end $TRIM); LR=1e-4 ;;
+  S)
+    EXTRA=(--trim-end $TRIM); INIT=runs/s49/S1t-f32
+    [ -f $INIT/model.safetensors ] || target/release/hamlet model convert runs/s49/S1t --out $INIT --dtype f32 > /dev/null ;;
   d)
     [ -f runs/data/s49/r5/.done ] || { echo "needs the round: docs/results/session49/dagger_cover.sh" >&2; exit 1; }
     DATA=$DATA,runs/data/s49/r5/CoverAndStack-a,runs/data/s49/r5/CoverAndStack-b
     EXTRA=(--trim-end $TRIM,0,0 --data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L or H)" >&2; exit 2 ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H or S)" >&2; exit 2 ;;
 esac
 OUT=runs/s49/FT$V
 mkdir -p runs/s49
