@@ -994,43 +994,40 @@ fn fresh_run(
     Ok((run, ckpt))
 }
 
-/// `--trim-end` as stored: empty when every count is 0 (the plain run, which then keeps the
-/// trainer_state.json of runs made before the flag existed), else one count per dataset.
-/// Whether each episode keeps a frame is checked when the data is opened.
-fn checked_trim_end(data: &[PathBuf], trim: &[usize]) -> Result<Vec<usize>, TrainError> {
-    if trim.is_empty() {
-        return Ok(Vec::new());
-    }
-    if trim.len() != data.len() {
+/// A per-directory list (`--data-repeat`, `--trim-end`) as stored: empty when it is empty or
+/// every count is `plain` (the plain run, which then keeps the trainer_state.json of runs made
+/// before the flag existed), else one count per `--data` directory, in its order.
+fn per_directory<T: Copy + PartialEq>(
+    flag: &str,
+    data: &[PathBuf],
+    counts: &[T],
+    plain: T,
+) -> Result<Vec<T>, TrainError> {
+    if !counts.is_empty() && counts.len() != data.len() {
         return Err(TrainError::Invalid(format!(
-            "--trim-end has {} counts for {} --data directories: give one per directory, in the \
-             same order (0 keeps a directory's episodes whole)",
-            trim.len(),
+            "{flag} has {} counts for {} --data directories: give one per directory, in the \
+             same order",
+            counts.len(),
             data.len()
         )));
     }
-    Ok(if trim.iter().all(|&n| n == 0) {
+    Ok(if counts.iter().all(|&c| c == plain) {
         Vec::new()
     } else {
-        trim.to_vec()
+        counts.to_vec()
     })
 }
 
-/// `--data-repeat` as stored: empty when every count is 1 (the plain run, which then keeps the
-/// trainer_state.json of runs made before the flag existed), else one count ≥ 1 per dataset.
+/// `--trim-end` as stored (0 keeps a directory's episodes whole). Whether each episode keeps a
+/// frame is checked when the data is opened.
+fn checked_trim_end(data: &[PathBuf], trim: &[usize]) -> Result<Vec<usize>, TrainError> {
+    per_directory("--trim-end", data, trim, 0)
+}
+
+/// `--data-repeat` as stored, each count ≥ 1.
 fn checked_data_repeat(data: &[PathBuf], repeat: &[u32]) -> Result<Vec<u32>, TrainError> {
-    if repeat.is_empty() {
-        return Ok(Vec::new());
-    }
-    if repeat.len() != data.len() {
-        return Err(TrainError::Invalid(format!(
-            "--data-repeat has {} counts for {} --data directories: give one per directory, in \
-             the same order",
-            repeat.len(),
-            data.len()
-        )));
-    }
-    if let Some(i) = repeat.iter().position(|&r| r == 0) {
+    let stored = per_directory("--data-repeat", data, repeat, 1)?;
+    if let Some(i) = stored.iter().position(|&r| r == 0) {
         return Err(TrainError::Invalid(format!(
             "--data-repeat: count {} (for {}) is 0; a count is at least 1 (leave the directory \
              out of --data to skip it)",
@@ -1038,11 +1035,7 @@ fn checked_data_repeat(data: &[PathBuf], repeat: &[u32]) -> Result<Vec<u32>, Tra
             data[i].display()
         )));
     }
-    Ok(if repeat.iter().all(|&r| r == 1) {
-        Vec::new()
-    } else {
-        repeat.to_vec()
-    })
+    Ok(stored)
 }
 
 /// The frames of one pass with each dataset's frames `repeat[dataset]` times over (the batch

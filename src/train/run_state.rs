@@ -240,31 +240,15 @@ pub(super) fn check_resume(
         args.instruction_conditioning.then(|| show_on(true)),
         show_on(run.instruction_conditioning),
     );
-    // Compared as checked_data_repeat stores it: all ones is the plain run.
-    let show_repeat = |r: &[u32]| {
-        if r.iter().all(|&c| c == 1) {
-            "1 each".to_string()
-        } else {
-            r.iter().map(u32::to_string).collect::<Vec<_>>().join(",")
-        }
-    };
     check(
         "data-repeat",
-        (!args.data_repeat.is_empty()).then(|| show_repeat(&args.data_repeat)),
-        show_repeat(&run.data_repeat),
+        (!args.data_repeat.is_empty()).then(|| show_counts(&args.data_repeat, 1, "1 each")),
+        show_counts(&run.data_repeat, 1, "1 each"),
     );
-    // Compared as checked_trim_end stores it: all zeros is the plain run.
-    let show_trim = |t: &[usize]| {
-        if t.iter().all(|&n| n == 0) {
-            "none".to_string()
-        } else {
-            t.iter().map(usize::to_string).collect::<Vec<_>>().join(",")
-        }
-    };
     check(
         "trim-end",
-        (!args.trim_end.is_empty()).then(|| show_trim(&args.trim_end)),
-        show_trim(&run.trim_end),
+        (!args.trim_end.is_empty()).then(|| show_counts(&args.trim_end, 0, "none")),
+        show_counts(&run.trim_end, 0, "none"),
     );
     if stage.uses_history() {
         check(
@@ -309,5 +293,19 @@ pub(super) fn check_resume(
                 conflicts.join(", ")
             ),
         })
+    }
+}
+
+/// A per-directory list (`--data-repeat`, `--trim-end`) as `check_resume` compares it: all
+/// `plain` (or empty) is the plain run, shown as `label`.
+fn show_counts<T: ToString + PartialEq>(counts: &[T], plain: T, label: &str) -> String {
+    if counts.iter().all(|c| *c == plain) {
+        label.to_string()
+    } else {
+        counts
+            .iter()
+            .map(T::to_string)
+            .collect::<Vec<_>>()
+            .join(",")
     }
 }

@@ -31,7 +31,7 @@ DATA=$FS_DATA
 # FS_DATA: 9 Cover-and-Stack / Swap Cubes directories, then the 9 settled Pick-and-Place ones
 TRIM=0,0,0,0,0,0,0,0,0,16,16,16,16,16,16,16,16,16
 [ "$(echo "$FS_DATA" | tr , '\n' | grep -c settle)" = 9 ] || { echo "trainFT.sh: FS_DATA changed; fix TRIM" >&2; exit 1; }
-EXTRA=()
+EXTRA=() LR=3e-5
 case $V in
   p) ;;
   t) EXTRA=(--trim-end $TRIM) ;;
@@ -49,6 +49,6 @@ esac
 OUT=runs/s49/FT$V
 mkdir -p runs/s49
 exec target/release/hamlet train hamlet --init $INIT --data "$DATA" "${EXTRA[@]}" \
-  --out $OUT --history 8 --state-dropout 0 --lead-weight 4:3 --lr ${LR:-3e-5} --warmup-ratio 0.05 --seed 29 --steps 3000 \
+  --out $OUT --history 8 --state-dropout 0 --lead-weight 4:3 --lr $LR --warmup-ratio 0.05 --seed 29 --steps 3000 \
   --cache-dtype f16 --threads "${THREADS:-1}" --checkpoint-every 1000 --keep-checkpoints --feature-cache runs/fc --no-progress \
   > $OUT.log 2>&1
