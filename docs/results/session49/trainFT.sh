@@ -19,7 +19,15 @@
 #        full success, 24 %, and lost Twice, 2 %)
 #   FTS  FTt's data and settings from S1t (= ½ built-in model + ½ FTt, soup.sh), the next round
 #        of fine-tune-and-mean
-# Usage: [THREADS=N] trainFT.sh p|t|d|L|H|S → runs/s49/FT{p,t,d,L,H,S} (+ .log)
+#   FTc  (session 50) FTt with the five Cover-and-Stack sets twice per pass (--data-repeat, as
+#        session 46's FS0C2 on the settled sets, whose mean had the best Cover full success and
+#        lost Twice to the settle steps)
+#   FTw  (session 50) FTt with a stronger lead weight, --lead-weight 4:8 instead of 4:3 (the 4
+#        actions per call that are executed weigh 8 times the 12 that are not)
+#   FTl  (session 50) FTt's command for 6000 steps instead of 3000 (its cosine schedule
+#        stretched over twice the steps)
+# SEED (default 29) is the training seed; another one is written to runs/s49/FT<V>-s<SEED>.
+# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|l → runs/s49/FT{p,t,d,L,H,S,c,w,l} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 V=${1:?usage: trainFT.sh p|t|d|L|H|S}
@@ -31,7 +39,7 @@ DATA=$FS_DATA
 # FS_DATA: 9 Cover-and-Stack / Swap Cubes directories, then the 9 settled Pick-and-Place ones
 TRIM=0,0,0,0,0,0,0,0,0,16,16,16,16,16,16,16,16,16
 [ "$(echo "$FS_DATA" | tr , '\n' | grep -c settle)" = 9 ] || { echo "trainFT.sh: FS_DATA changed; fix TRIM" >&2; exit 1; }
-EXTRA=() LR=3e-5
+EXTRA=() LR=3e-5 LEAD=4:3 STEPS=3000
 case $V in
   p) ;;
   t) EXTRA=(--trim-end $TRIM) ;;
@@ -44,11 +52,16 @@ case $V in
     [ -f runs/data/s49/r5/.done ] || { echo "needs the round: docs/results/session49/dagger_cover.sh" >&2; exit 1; }
     DATA=$DATA,runs/data/s49/r5/CoverAndStack-a,runs/data/s49/r5/CoverAndStack-b
     EXTRA=(--trim-end $TRIM,0,0 --data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H or S)" >&2; exit 2 ;;
+  c) EXTRA=(--trim-end $TRIM --data-repeat 2,1,2,1,2,2,1,2,1,1,1,1,1,1,1,1,1,1) ;;
+  w) EXTRA=(--trim-end $TRIM); LEAD=4:8 ;;
+  l) EXTRA=(--trim-end $TRIM); STEPS=6000 ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w or l)" >&2; exit 2 ;;
 esac
+SEED=${SEED:-29}
 OUT=runs/s49/FT$V
+[ "$SEED" = 29 ] || OUT=$OUT-s$SEED
 mkdir -p runs/s49
 exec target/release/hamlet train hamlet --init $INIT --data "$DATA" "${EXTRA[@]}" \
-  --out $OUT --history 8 --state-dropout 0 --lead-weight 4:3 --lr $LR --warmup-ratio 0.05 --seed 29 --steps 3000 \
+  --out $OUT --history 8 --state-dropout 0 --lead-weight $LEAD --lr $LR --warmup-ratio 0.05 --seed $SEED --steps $STEPS \
   --cache-dtype f16 --threads "${THREADS:-1}" --checkpoint-every 1000 --keep-checkpoints --feature-cache runs/fc --no-progress \
   > $OUT.log 2>&1
