@@ -24,13 +24,11 @@
 #        lost Twice to the settle steps)
 #   FTw  (session 50) FTt with a stronger lead weight, --lead-weight 4:8 instead of 4:3 (the 4
 #        actions per call that are executed weigh 8 times the 12 that are not)
-#   FTl  (session 50) FTt's command for 6000 steps instead of 3000 (its cosine schedule
-#        stretched over twice the steps)
 # SEED (default 29) is the training seed; another one is written to runs/s49/FT<V>-s<SEED>.
-# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|l → runs/s49/FT{p,t,d,L,H,S,c,w,l} (+ .log)
+# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w → runs/s49/FT{p,t,d,L,H,S,c,w} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-V=${1:?usage: trainFT.sh p|t|d|L|H|S}
+V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w}
 . docs/results/session42/fs_common.sh
 . docs/results/session49/soup0.sh
 make_soup0
@@ -39,7 +37,7 @@ DATA=$FS_DATA
 # FS_DATA: 9 Cover-and-Stack / Swap Cubes directories, then the 9 settled Pick-and-Place ones
 TRIM=0,0,0,0,0,0,0,0,0,16,16,16,16,16,16,16,16,16
 [ "$(echo "$FS_DATA" | tr , '\n' | grep -c settle)" = 9 ] || { echo "trainFT.sh: FS_DATA changed; fix TRIM" >&2; exit 1; }
-EXTRA=() LR=3e-5 LEAD=4:3 STEPS=3000
+EXTRA=() LR=3e-5 LEAD=4:3
 case $V in
   p) ;;
   t) EXTRA=(--trim-end $TRIM) ;;
@@ -54,14 +52,13 @@ case $V in
     EXTRA=(--trim-end $TRIM,0,0 --data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
   c) EXTRA=(--trim-end $TRIM --data-repeat 2,1,2,1,2,2,1,2,1,1,1,1,1,1,1,1,1,1) ;;
   w) EXTRA=(--trim-end $TRIM); LEAD=4:8 ;;
-  l) EXTRA=(--trim-end $TRIM); STEPS=6000 ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w or l)" >&2; exit 2 ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c or w)" >&2; exit 2 ;;
 esac
 SEED=${SEED:-29}
 OUT=runs/s49/FT$V
 [ "$SEED" = 29 ] || OUT=$OUT-s$SEED
 mkdir -p runs/s49
 exec target/release/hamlet train hamlet --init $INIT --data "$DATA" "${EXTRA[@]}" \
-  --out $OUT --history 8 --state-dropout 0 --lead-weight $LEAD --lr $LR --warmup-ratio 0.05 --seed $SEED --steps $STEPS \
+  --out $OUT --history 8 --state-dropout 0 --lead-weight $LEAD --lr $LR --warmup-ratio 0.05 --seed $SEED --steps 3000 \
   --cache-dtype f16 --threads "${THREADS:-1}" --checkpoint-every 1000 --keep-checkpoints --feature-cache runs/fc --no-progress \
   > $OUT.log 2>&1

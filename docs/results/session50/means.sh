@@ -17,15 +17,17 @@ cd "$(dirname "$0")/../../.."
 make_soup0
 ck() { echo runs/s49/$1/step-003000; }
 for N in "$@"; do
+  W=0.5,0.5
   case $N in
-    S1c) ARGS=("$SOUP0_F16" "$(ck FTc)" --weights 0.5,0.5) ;;
-    S1r) ARGS=("$SOUP0_F16" "$(ck FTt-s31)" --weights 0.5,0.5) ;;
-    S3) ARGS=("$SOUP0_F16" "$(ck FTt)" "$(ck FTt-s31)" --weights 0.5,0.25,0.25) ;;
-    S3c) ARGS=("$SOUP0_F16" "$(ck FTt)" "$(ck FTc)" --weights 0.5,0.25,0.25) ;;
-    S1q) ARGS=("$SOUP0_F16" "$(ck FTt-s37)" --weights 0.5,0.5) ;;
-    S1w) ARGS=("$SOUP0_F16" "$(ck FTw-s31)" --weights 0.5,0.5) ;;
-    S1-s*) ARGS=("$SOUP0_F16" "$(ck FTt-${N#S1-})" --weights 0.5,0.5) ;;
+    S1c) RUNS=("$(ck FTc)") ;;
+    S1r) RUNS=("$(ck FTt-s31)") ;;
+    S3) RUNS=("$(ck FTt)" "$(ck FTt-s31)") W=0.5,0.25,0.25 ;;
+    S3c) RUNS=("$(ck FTt)" "$(ck FTc)") W=0.5,0.25,0.25 ;;
+    S1q) RUNS=("$(ck FTt-s37)") ;;
+    S1w) RUNS=("$(ck FTw-s31)") ;;
+    S1-s*) RUNS=("$(ck FTt-${N#S1-})") ;;
     *) echo "means.sh: unknown mean $N (expected S1c, S1r, S3, S3c, S1q, S1w or S1-s<SEED>)" >&2; exit 2 ;;
   esac
-  [ -f runs/s50/$N/model.safetensors ] || python docs/results/average_checkpoints.py "${ARGS[@]:0:${#ARGS[@]}-2}" runs/s50/$N "${ARGS[@]: -2}"
+  [ -f runs/s50/$N/model.safetensors ] || \
+    python docs/results/average_checkpoints.py "$SOUP0_F16" "${RUNS[@]}" runs/s50/$N --weights $W
 done
