@@ -24,11 +24,15 @@
 #        lost Twice to the settle steps)
 #   FTw  (session 50) FTt with a stronger lead weight, --lead-weight 4:8 instead of 4:3 (the 4
 #        actions per call that are executed weigh 8 times the 12 that are not)
+#   FTm  (session 51) FTt with the mixed memory window of sessions 47–48, --history-recent 4,8,12
+#        (the 8 spaced entries plus the frames 4, 8 and 12 steps back): MR was that window on the
+#        settled sets, whose every fine-tune lost Twice and needed the mean with its parent,
+#        which cannot read the new slots; on the cut sets a fine-tune stands alone
 # SEED (default 29) is the training seed; another one is written to runs/s49/FT<V>-s<SEED>.
-# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w → runs/s49/FT{p,t,d,L,H,S,c,w} (+ .log)
+# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m → runs/s49/FT{p,t,d,L,H,S,c,w,m} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w}
+V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m}
 . docs/results/session42/fs_common.sh
 . docs/results/session49/soup0.sh
 make_soup0
@@ -52,7 +56,8 @@ case $V in
     EXTRA=(--trim-end $TRIM,0,0 --data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
   c) EXTRA=(--trim-end $TRIM --data-repeat 2,1,2,1,2,2,1,2,1,1,1,1,1,1,1,1,1,1) ;;
   w) EXTRA=(--trim-end $TRIM); LEAD=4:8 ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c or w)" >&2; exit 2 ;;
+  m) EXTRA=(--trim-end $TRIM --history-recent 4,8,12) ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w or m)" >&2; exit 2 ;;
 esac
 SEED=${SEED:-29}
 OUT=runs/s49/FT$V
