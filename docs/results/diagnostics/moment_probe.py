@@ -49,9 +49,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import backbone as reference  # noqa: E402
 from linear_probe import load_safetensors  # noqa: E402
 
-
+#: ridge penalties tried on the validation part (the features are standardized first)
 LAMBDAS = (0.1, 1.0, 10.0, 100.0, 1000.0)
-
 
 #: the frame sets probed; the target is the cube in the first two, the covering cup in the third
 SETS = (
