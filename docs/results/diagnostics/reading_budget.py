@@ -25,7 +25,7 @@ import numpy as np
 
 import hamlet_sim  # noqa: F401  (registers the environments)
 from hamlet_sim.expert import ScriptedExpert
-from hamlet_sim.world import CUP_NEST, GRID
+from hamlet_sim.world import CUP_NEST, snap
 
 
 class MisreadingExpert(ScriptedExpert):
@@ -43,7 +43,7 @@ class MisreadingExpert(ScriptedExpert):
         near, other = env.progress["nearest"], env.progress["other"]
 
         def on_grid(p: np.ndarray) -> tuple[float, float]:
-            q = np.clip(np.round(p / GRID) * GRID, 0.0, 1.0)
+            q = np.clip(snap(p), 0.0, 1.0)
             return float(q[0]), float(q[1])
 
         # the covering cup drops where the fingers open, so its centre is the cover's target
@@ -70,15 +70,28 @@ def run_episode(env: gym.Env, seed: int, errors: np.ndarray) -> tuple[bool, bool
     return bool(u.covered()), bool(info.get("success"))
 
 
+def sigmas(text: str) -> list[float]:
+    """``--sigma``: comma-separated standard deviations, each a number >= 0."""
+    try:
+        values = [float(s) for s in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    if any(not v >= 0.0 for v in values):
+        raise argparse.ArgumentTypeError(f"each sigma must be >= 0, got {text!r}")
+    return values
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--episodes", type=int, default=200)
-    p.add_argument("--sigma", default="0,0.01,0.015,0.02,0.025,0.03",
+    p.add_argument("--sigma", type=sigmas, default="0,0.01,0.015,0.02,0.025,0.03",
                    help="reading errors to try: standard deviation per axis, table units, comma-separated")
     args = p.parse_args()
+    if args.episodes < 1:
+        p.error(f"--episodes must be at least 1, got {args.episodes}")
     env = gym.make("hamlet_sim/CoverAndStack-v0")
     print(f"{'sigma per axis':>14s}  {'covered':>8s}  {'full':>6s}  cover error median")
-    for sigma in (float(s) for s in args.sigma.split(",")):
+    for sigma in args.sigma:
         covered = full = 0
         misses = []
         for e in range(args.episodes):

@@ -20,6 +20,8 @@ from safetensors.numpy import load_file, save_file
 
 
 def main() -> None:
+    if len(sys.argv) != 4:
+        sys.exit("usage: swap_backbone.py POLICY BACKBONE OUT (checkpoint directories)")
     policy, backbone, out = (Path(a) for a in sys.argv[1:4])
     weights = load_file(str(policy / "model.safetensors"))
     donor = load_file(str(backbone / "model.safetensors"))

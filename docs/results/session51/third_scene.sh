@@ -3,8 +3,8 @@
 # reading_budget.py says a cover aimed with a reading error of σ = 0.01 per axis (MAE ≈ 0.008)
 # lands in 99 % of trials and σ = 0.02 (what the built-in model's releases show) in 66 %.
 # A third scene schedule (session 34's item 2: ST2b was still improving at its step 10000) on
-# the built-in model's own backbone: its tower after the base stage, with its scene probes,
-# trained on session 42's data (the HAMLET stage's) for 10,000 steps at lr 5e-4 (the second
+# the built-in model's own backbone (S1r's; its tower is session 34's ST2b, frozen since), with
+# its scene probes, trained on session 42's data (the HAMLET stage's) for 10,000 steps at lr 5e-4 (the second
 # schedule's), the init's target normalization kept; then session 31's clear-frame probe of the
 # built-in model and of steps 5000 and 10000.
 # Usage: [THREADS=2] third_scene.sh   (checkpoints in runs/s51/SC3, probes in runs/s51/probe-*.txt)

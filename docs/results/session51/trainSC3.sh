@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Session 51: the built-in model's memory and action head trained on the backbone of its third
+# Session 51: the built-in model's (S1r's) memory and action head trained on the backbone of its third
 # scene schedule (third_scene.sh's step 10000, which reads the cube 0.014 / 0.010 against
 # 0.016 / 0.011). Served untrained on it (swap_backbone.py) the built-in model scores 27.3 on
 # seed 5000 (62.7 on its own backbone): the head must learn the new features. FTt's data and
