@@ -13,8 +13,14 @@ With ``place_jitter`` > 0 a cube is put down anywhere within that distance (per 
 pad's center instead of on it, and later transfers pick it up from where it was put. The env
 always starts a cube on its pad's center, so without jitter every demonstrated grasp is at a
 pad's center and a policy can learn to aim at the pad instead of the cube; it then misses a cube
-it put down off-center itself. Cup placements (cover, stack) are never jittered: they need the
-cup centered on what it covers.
+it put down off-center itself.
+
+With ``cover_jitter`` > 0 the covering cup is put down anywhere within that distance (per axis)
+of the cube instead of centred on it (it still covers: the largest offset is inside
+``COVER_TOL``), and the other cup is stacked on the covering cup where it is. Without it every
+demonstrated stack lands exactly over the cube, so the data cannot tell "stack on the covering
+cup" from "stack on where the cube was", and a policy whose cover is off-centre is shown only
+the second (session 51). The stack itself is never jittered: it is centred on the cup below.
 
 Every pick and place goes through the *hover pose* above the object or the pad (``HOVER_Z``),
 descending and retreating vertically; transits between hover poses go through a random lateral
@@ -49,6 +55,9 @@ MAX_WAIT = 2
 #: largest place jitter accepted: a jittered cube must still rest on the pad
 #: (world.SITE_HALF = 0.085 is the pad's half width)
 MAX_PLACE_JITTER = 0.06
+#: largest cover jitter accepted: a jittered cover must still cover, √2 · 0.02 (plus the grid)
+#: < world.COVER_TOL = 0.03
+MAX_COVER_JITTER = 0.02
 
 
 class ScriptedExpert:
@@ -59,6 +68,9 @@ class ScriptedExpert:
         seed: seeds the expert's own randomization (speeds, waypoints, waits, place jitter).
         place_jitter: max offset (per axis, table units) of a cube's place from the pad's
             center; 0 (the default) places on the center.
+        cover_jitter: max offset (per axis, table units) of the covering cup from the cube's
+            center; 0 (the default) centres it. Drawn from a stream of its own, so the rest of
+            a seed's episode (speeds, waypoints, waits) does not change with it.
         waypoint_offset: max lateral offset of the transit waypoint (default
             :data:`WAYPOINT_OFFSET`); 0 makes every transit straight (in x/y; the height bump
             stays). The random draws are the same either way, so the rest of a seed's episode
@@ -66,17 +78,21 @@ class ScriptedExpert:
     """
 
     def __init__(self, env: gym.Env, seed: int | None = None, place_jitter: float = 0.0,
-                 waypoint_offset: float = WAYPOINT_OFFSET) -> None:
+                 waypoint_offset: float = WAYPOINT_OFFSET, cover_jitter: float = 0.0) -> None:
         if not 0.0 <= place_jitter <= MAX_PLACE_JITTER:
             raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on the pad), got {place_jitter}")
+        if not 0.0 <= cover_jitter <= MAX_COVER_JITTER:
+            raise ValueError(f"cover_jitter must be in [0, {MAX_COVER_JITTER}] (the cup must still cover the cube), got {cover_jitter}")
         if not 0.0 <= waypoint_offset <= MAX_WAYPOINT_OFFSET:
             raise ValueError(f"waypoint_offset must be in [0, {MAX_WAYPOINT_OFFSET}] (table units), got {waypoint_offset}")
         self.place_jitter = float(place_jitter)
         self.waypoint_offset = float(waypoint_offset)
+        self.cover_jitter = float(cover_jitter)
         # the unwrapped TabletopEnv (typed loosely: the expert only reads its public state)
         self.env: Any = env.unwrapped
         # a stream of its own: the env's np_random is seeded from the same integer
         self.rng = np.random.default_rng(None if seed is None else [int(seed), 0x5EED])
+        self.cover_rng = np.random.default_rng(None if seed is None else [int(seed), 0xC0FE])
         self._episode: int | None = None
         self._ops: list[list[Any]] = []
         self._k = 0
@@ -208,6 +224,13 @@ class ScriptedExpert:
         p = snap(np.asarray(pad) + self.rng.uniform(-self.place_jitter, self.place_jitter, 2))
         return float(p[0]), float(p[1])
 
+    def _cover_point(self, cube: tuple[float, float]) -> tuple[float, float]:
+        """Where the covering cup is put down: on the cube's center, or a jittered point near it."""
+        if self.cover_jitter == 0.0:
+            return cube
+        p = snap(np.asarray(cube) + self.cover_rng.uniform(-self.cover_jitter, self.cover_jitter, 2))
+        return float(p[0]), float(p[1])
+
     # ---------------------------------------------------------------- plans
     def _plan(self) -> None:
         env = self.env
@@ -227,9 +250,9 @@ class ScriptedExpert:
             self._go(*READY_POSE)
         elif name == "CoverAndStack":
             near, other = env.progress["nearest"], env.progress["other"]
-            cube = lay["cube"]
-            self._transfer(near, "cup", lay["cups"][near - 1], cube, 0.0)
-            self._transfer(other, "cup", lay["cups"][other - 1], cube, CUP_NEST)
+            cover = self._cover_point(lay["cube"])
+            self._transfer(near, "cup", lay["cups"][near - 1], cover, 0.0)
+            self._transfer(other, "cup", lay["cups"][other - 1], cover, CUP_NEST)
         elif name == "SwapCubes":
             blue, green = lay["blue"], ("right" if lay["blue"] == "left" else "left")
             blue_at = self._on_pad(lay["aux"])
@@ -257,11 +280,13 @@ def move_action(grip: np.ndarray, target: np.ndarray, sxy: float, sz: float, gri
 
 
 def make_expert(env: gym.Env, seed: int | None = None, place_jitter: float = 0.0,
-                waypoint_offset: float = WAYPOINT_OFFSET) -> ScriptedExpert:
+                waypoint_offset: float = WAYPOINT_OFFSET, cover_jitter: float = 0.0) -> ScriptedExpert:
     """A scripted expert for ``env``: a callable ``expert(obs) -> action`` (float32 ``(4,)``).
 
     The expert follows the env across resets (it re-plans at the first call of each episode);
     ``seed`` makes its randomization (speeds, approach waypoints, waits, place jitter)
-    reproducible. ``place_jitter``, ``waypoint_offset``: see :class:`ScriptedExpert`.
+    reproducible. ``place_jitter``, ``waypoint_offset``, ``cover_jitter``: see
+    :class:`ScriptedExpert`.
     """
-    return ScriptedExpert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset)
+    return ScriptedExpert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset,
+                          cover_jitter=cover_jitter)

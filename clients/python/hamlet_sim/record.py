@@ -41,7 +41,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from . import ACTION_NAMES, FPS, INSTRUCTIONS, SCENE_NAMES, STATE_NAMES, TASKS, make, make_expert, task_name
-from .expert import MAX_PLACE_JITTER, MAX_WAYPOINT_OFFSET, WAYPOINT_OFFSET, move_action
+from .expert import MAX_COVER_JITTER, MAX_PLACE_JITTER, MAX_WAYPOINT_OFFSET, WAYPOINT_OFFSET, move_action
 from .reactive import ReactiveExpert
 from .world import GRASP_TOL, IMAGE_SIZE, snap
 
@@ -173,6 +173,7 @@ def rollout_expert(
     place_miss_rate: float = 0.0,
     waypoint_offset: float = WAYPOINT_OFFSET,
     settle: int = 0,
+    cover_jitter: float = 0.0,
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -209,6 +210,10 @@ def rollout_expert(
     ``waypoint_offset``: the expert's largest lateral detour on a transit (see
     :class:`hamlet_sim.expert.ScriptedExpert`); 0: straight transits.
 
+    ``cover_jitter`` > 0 (Cover-and-Stack): the covering cup goes down off the cube's centre, by
+    up to that much per axis (still covering), and the other cup is stacked on it there (see
+    :class:`hamlet_sim.expert.ScriptedExpert`).
+
     ``settle`` > 0: after a success the expert goes on for that many more steps, recorded like
     the others: it finishes its last move (Pick-and-Place: onto the exact ready pose, which the
     task counts as reached 0.03 away, about one full-speed step short) and then holds still.
@@ -216,7 +221,8 @@ def rollout_expert(
     no frame shows the gripper at the pose it was going to (session 40).
     """
     obs, info = env.reset(seed=seed)
-    expert = make_expert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset)
+    expert = make_expert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset,
+                         cover_jitter=cover_jitter)
     noise_rng = np.random.default_rng([int(seed), 0xDA27])
     miss_rng = np.random.default_rng([int(seed), 0x3155])
     observations, actions, scenes = [], [], []
@@ -334,6 +340,7 @@ def record(
     place_miss_rate: float = 0.0,
     waypoint_offset: float = WAYPOINT_OFFSET,
     settle: int = 0,
+    cover_jitter: float = 0.0,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -345,7 +352,7 @@ def record(
     tell where to go); used to oversample that phase in training.
 
     ``action_noise``, ``miss_rate``, ``place_jitter``, ``place_miss_rate``,
-    ``waypoint_offset`` and ``settle``: see :func:`rollout_expert`.
+    ``waypoint_offset``, ``settle`` and ``cover_jitter``: see :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
@@ -361,6 +368,7 @@ def record(
         raise ValueError(f"waypoint_offset must be in [0, {MAX_WAYPOINT_OFFSET}] (table units), got {waypoint_offset}")
     if settle < 0:
         raise ValueError(f"settle must be at least 0 (steps after the success), got {settle}")
+    _check_cover_jitter(task, cover_jitter, place_miss_rate)
     writer = DatasetWriter(out, task, overwrite=overwrite)
     env = make(writer.task)
     attempt = seed
@@ -374,7 +382,8 @@ def record(
                 + (f" (is --action-noise {action_noise} too large?)" if action_noise > 0 else "")
             )
         observations, actions, info, scenes = rollout_expert(
-            env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate, waypoint_offset, settle=settle
+            env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate, waypoint_offset, settle=settle,
+            cover_jitter=cover_jitter,
         )
         attempt += 1
         if not info["success"]:
@@ -389,6 +398,21 @@ def record(
     bar.close()
     env.close()
     return writer.close()
+
+
+def _check_cover_jitter(task: str, cover_jitter: float, place_miss_rate: float) -> None:
+    """Refuse a cover jitter the expert cannot demonstrate, naming why."""
+    if not 0.0 <= cover_jitter <= MAX_COVER_JITTER:
+        raise ValueError(f"cover_jitter must be in [0, {MAX_COVER_JITTER}] (the cup must still cover the cube), got {cover_jitter}")
+    if cover_jitter == 0.0:
+        return
+    if task_name(task) != "CoverAndStack":
+        raise ValueError(f"cover_jitter applies only to CoverAndStack, not {task!r}")
+    if place_miss_rate > 0:
+        # the feedback expert that finishes a missed place centres the cover on the cube, and the
+        # planned stack would then aim at the jittered point, off the cup it should stack on
+        raise ValueError("cover_jitter cannot be combined with place_miss_rate > 0: a recovered cover is "
+                         "centred on the cube, and the stack would not be on the covering cup")
 
 
 class DatasetWriter:
@@ -538,6 +562,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "later grasps are not at a pad's center (default 0: on the center)",
     )
     p.add_argument(
+        "--cover-jitter",
+        type=float,
+        default=0.0,
+        metavar="R",
+        help=f"Cover-and-Stack: put the covering cup down up to R (per axis, at most "
+        f"{MAX_COVER_JITTER}, still covering) off the cube's centre and stack the other cup on it "
+        "there (default 0: centred; not with --place-miss-rate)",
+    )
+    p.add_argument(
         "--waypoint-offset",
         type=float,
         default=WAYPOINT_OFFSET,
@@ -587,6 +620,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             place_miss_rate=args.place_miss_rate,
             waypoint_offset=args.waypoint_offset,
             settle=args.settle,
+            cover_jitter=args.cover_jitter,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -299,6 +299,34 @@ def test_place_miss_rate_stages_cube_places_short_too(tmp_path: Path) -> None:
         assert np.dot(action[i, :2], to_place) > 0.7 * np.hypot(*action[i, :2]) * np.hypot(*to_place)  # ... and heads for the place
 
 
+def test_cover_jitter_records_off_centre_covers_with_the_stack_on_the_cup(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--cover-jitter: in the recorded scene the covering cup ends off the cube's centre (still
+    within COVER_TOL) and the other cup is put down exactly over it; settings the expert cannot
+    demonstrate are refused by name."""
+    from hamlet_sim.world import COVER_TOL
+
+    out = tmp_path / "cj"
+    assert main(["--task", TASK, "--episodes", "3", "--seed", "7", "--out", str(out), "--quiet", "--cover-jitter", "0.02"]) == 0
+    offsets = []
+    for k in range(3):
+        t = pq.read_table(out / f"data/chunk-000/episode_{k:06d}.parquet").to_pydict()
+        last = np.asarray(t["observation.environment_state"][-1])  # before the stack's release
+        cube, cups = last[0:2], (last[3:5], last[6:8])
+        cover, stack = sorted(cups, key=lambda c: float(np.hypot(*(c - cube))))
+        offsets.append(float(np.hypot(*(cover - cube))))
+        assert offsets[-1] <= COVER_TOL
+        np.testing.assert_allclose(stack, cover, atol=1e-6)
+    assert max(offsets) > 0.005, offsets
+    for flags, message in (
+        (["--cover-jitter", "0.03"], "cover_jitter must be in [0, 0.02]"),
+        (["--cover-jitter", "0.01", "--place-miss-rate", "1"], "cannot be combined with place_miss_rate"),
+    ):
+        assert main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--quiet", *flags]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["--task", "SwapCubes", "--episodes", "1", "--out", str(tmp_path / "y"), "--quiet", "--cover-jitter", "0.01"]) == 2
+    assert "cover_jitter applies only to CoverAndStack, not 'SwapCubes'" in capsys.readouterr().err
+
+
 def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--action-noise", "-0.1"])
@@ -327,7 +355,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0, cover_jitter=0.0):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 

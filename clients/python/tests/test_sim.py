@@ -316,6 +316,65 @@ def test_place_jitter_puts_cubes_off_center_and_picks_them_up_there(name: str) -
         make_expert(make(name), place_jitter=MAX_PLACE_JITTER + 0.01)
 
 
+def _cover_and_stack_releases(seed: int, cover_jitter: float) -> tuple[list[np.ndarray], list[list], np.ndarray, bool]:
+    """The expert's Cover-and-Stack episode: where each released cup landed, the expert's plan
+    (its operations, as planned), the cube's xy and whether it succeeded."""
+    env = make("CoverAndStack")
+    env.reset(seed=seed)
+    w = env.unwrapped.world
+    expert = make_expert(env, seed=seed, cover_jitter=cover_jitter)
+    releases = []
+    plan: list[list] = []
+    info: dict = {}
+    done = False
+    while not done:
+        held = w.held
+        a = expert()
+        if not plan:
+            plan = [list(op) for op in expert._ops]  # the waits count down as they run
+        _, _, term, trunc, info = env.step(a)
+        done = term or trunc
+        if held is not None and w.held is None:
+            releases.append(w.objects[held].xy.copy())
+    return releases, plan, w.objects[0].xy.copy(), bool(info["success"])
+
+
+def test_cover_jitter_covers_off_centre_and_stacks_on_the_covering_cup() -> None:
+    """cover_jitter: the covering cup lands off the cube's centre (within the jitter, and the
+    episode still covers and succeeds) and the other cup exactly on the covering cup, not over
+    the cube; without it both land on the cube's centre. The jitter has its own random stream:
+    the plan's speeds and waits are those of the unjittered episode, only the two places move."""
+    from hamlet_sim.expert import MAX_COVER_JITTER
+    from hamlet_sim.world import COVER_TOL
+
+    offsets = []
+    for seed in range(8):
+        (cover, stack), plan, cube, ok = _cover_and_stack_releases(seed, MAX_COVER_JITTER)
+        assert ok
+        off = np.abs(cover - cube)
+        assert off.max() <= MAX_COVER_JITTER + GRID and float(np.hypot(*off)) <= COVER_TOL
+        np.testing.assert_allclose(stack, cover, atol=1e-9)
+        offsets.append(float(np.hypot(*off)))
+        (c0, s0), plan0, cube0, ok0 = _cover_and_stack_releases(seed, 0.0)
+        assert ok0
+        np.testing.assert_allclose(cube0, cube, atol=1e-9)
+        np.testing.assert_allclose(c0, cube, atol=1e-9)
+        np.testing.assert_allclose(s0, cube, atol=1e-9)
+        assert len(plan) == len(plan0)
+        moved = 0
+        for op, op0 in zip(plan, plan0):
+            assert op[0] == op0[0]
+            if op[0] == "move":
+                assert op[2:] == op0[2:]  # the same speeds
+                moved += not np.array_equal(op[1], op0[1])
+            else:
+                assert op == op0  # the same closes, opens and waits
+        assert moved > 0
+    assert max(offsets) > 0.01, offsets  # off-centre covers, not a grid's worth
+    with pytest.raises(ValueError, match="cover_jitter must be in"):
+        make_expert(make("CoverAndStack"), cover_jitter=MAX_COVER_JITTER + 0.01)
+
+
 def _carry_detours(name: str, seed: int, **kw: float) -> tuple[list[float], list[np.ndarray], bool]:
     """The expert's episode: per carry (grasp to release), the largest distance of the
     gripper's xy path from the straight line between the grasp and the release points; and

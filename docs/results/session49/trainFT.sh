@@ -28,11 +28,14 @@
 #        (the 8 spaced entries plus the frames 4, 8 and 12 steps back): MR was that window on the
 #        settled sets, whose every fine-tune lost Twice and needed the mean with its parent,
 #        which cannot read the new slots; on the cut sets a fine-tune stands alone
+#   FTj  (session 52) FTt with the three Cover-and-Stack sets the scripted expert drives alone
+#        (clean, noisy, grasp-miss) replaced by session52/record_cj.sh's: the same episodes with
+#        the covering cup put down up to 0.02 per axis off the cube and the stack on that cup
 # SEED (default 29) is the training seed; another one is written to runs/s49/FT<V>-s<SEED>.
-# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m → runs/s49/FT{p,t,d,L,H,S,c,w,m} (+ .log)
+# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m|j → runs/s49/FT{p,t,d,L,H,S,c,w,m,j} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m}
+V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m|j}
 . docs/results/session42/fs_common.sh
 . docs/results/session49/soup0.sh
 make_soup0
@@ -57,7 +60,13 @@ case $V in
   c) EXTRA=(--trim-end $TRIM --data-repeat 2,1,2,1,2,2,1,2,1,1,1,1,1,1,1,1,1,1) ;;
   w) EXTRA=(--trim-end $TRIM); LEAD=4:8 ;;
   m) EXTRA=(--trim-end $TRIM --history-recent 4,8,12) ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w or m)" >&2; exit 2 ;;
+  j)
+    [ -f runs/data/s52/cj/.done ] || { echo "needs the cover-jitter sets: docs/results/session52/record_cj.sh" >&2; exit 1; }
+    CJ=runs/data/s52/cj
+    DATA=$(echo "$DATA" | sed "s#runs/data/s19/clean/CoverAndStack#$CJ/clean/CoverAndStack#; s#runs/data/s19/noisy/CoverAndStack#$CJ/noisy/CoverAndStack#; s#runs/data/s38/gm/CoverAndStack#$CJ/gm/CoverAndStack#")
+    [ "$(echo "$DATA" | tr , '\n' | grep -c "^$CJ/")" = 3 ] || { echo "trainFT.sh: FS_DATA changed; fix variant j" >&2; exit 1; }
+    EXTRA=(--trim-end $TRIM) ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w, m or j)" >&2; exit 2 ;;
 esac
 SEED=${SEED:-29}
 OUT=runs/s49/FT$V
