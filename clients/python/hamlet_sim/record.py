@@ -54,6 +54,10 @@ NOISE_FRACTION = 0.5
 #: how far from the object ``--miss-rate`` closes the fingers (table units; a grasp needs
 #: < GRASP_TOL, and a policy's misses measured 0.03–0.06)
 MISS_RADIUS = (GRASP_TOL + 0.01, 0.065)
+#: ``--miss-open``: the staged miss stops up to this much below the grasp pose (not below the
+#: table), fingers open; served policies sat open 0.03-0.07 beside the cup to take at z 0-0.09
+#: (session 52's grasp_path.py)
+MISS_OPEN_DROP = 0.06
 #: ``--place-miss-rate``: the carried object leaves its approach this far (x/y) from the place
 #: pose (a served policy started its descent a median 0.077 away from the cube it covers, session
 #: 18's cover_place.py, and released Swap Cubes' first cube a median 2.2 cm short of the pad's
@@ -174,6 +178,7 @@ def rollout_expert(
     waypoint_offset: float = WAYPOINT_OFFSET,
     settle: int = 0,
     cover_jitter: float = 0.0,
+    miss_open: bool = False,
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -191,6 +196,10 @@ def rollout_expert(
     expert takes over again from where the fingers are. The recorded actions stay the expert's
     own throughout: towards the object while the detour heads elsewhere, and, once the fingers
     have closed on nothing, open and go to the object (the state a policy that missed is in).
+    With ``miss_open`` the miss does not close: the detour ends open beside the object, at a
+    height drawn between the grasp pose and :data:`MISS_OPEN_DROP` below it (not below the
+    table), and the expert moves onto the grasp pose from there and closes (the state a policy
+    that descended beside the object is in).
 
     ``place_jitter`` > 0: the expert puts cubes down off the pads' centers (see
     :class:`hamlet_sim.expert.ScriptedExpert`), so later grasps are not at a pad's center.
@@ -267,14 +276,18 @@ def rollout_expert(
                 pose, sxy, sz = descent
                 angle = miss_rng.uniform(0.0, 2.0 * np.pi)
                 radius = miss_rng.uniform(*MISS_RADIUS)
-                miss_target = snap(pose + radius * np.array([np.cos(angle), np.sin(angle), 0.0]))
+                drop = miss_rng.uniform(0.0, MISS_OPEN_DROP) if miss_open else 0.0
+                miss_target = snap(pose + np.array([radius * np.cos(angle), radius * np.sin(angle), -drop]))
                 miss_target[:2] = np.clip(miss_target[:2], 0.0, 1.0)
+                miss_target[2] = max(miss_target[2], 0.0)
                 miss_speed = (sxy, sz)
         if miss_target is not None:
             w = env.unwrapped.world
             step = move_action(w.grip, miss_target, *miss_speed, -1.0)
             if step is not None:
                 executed = step
+            elif miss_open:
+                miss_target = None  # open beside the object: the expert goes on from here
             elif w.opening > 0.0 and w.held is None:
                 executed = np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)  # close on nothing
             else:
@@ -341,6 +354,7 @@ def record(
     waypoint_offset: float = WAYPOINT_OFFSET,
     settle: int = 0,
     cover_jitter: float = 0.0,
+    miss_open: bool = False,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -352,7 +366,7 @@ def record(
     tell where to go); used to oversample that phase in training.
 
     ``action_noise``, ``miss_rate``, ``place_jitter``, ``place_miss_rate``,
-    ``waypoint_offset``, ``settle`` and ``cover_jitter``: see :func:`rollout_expert`.
+    ``waypoint_offset``, ``settle``, ``cover_jitter`` and ``miss_open``: see :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
@@ -369,6 +383,8 @@ def record(
     if settle < 0:
         raise ValueError(f"settle must be at least 0 (steps after the success), got {settle}")
     _check_cover_jitter(task, cover_jitter, place_miss_rate)
+    if miss_open and miss_rate == 0:
+        raise ValueError("miss_open shapes the staged grasp misses; it needs miss_rate > 0")
     writer = DatasetWriter(out, task, overwrite=overwrite)
     env = make(writer.task)
     attempt = seed
@@ -383,7 +399,7 @@ def record(
             )
         observations, actions, info, scenes = rollout_expert(
             env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate, waypoint_offset, settle=settle,
-            cover_jitter=cover_jitter,
+            cover_jitter=cover_jitter, miss_open=miss_open,
         )
         attempt += 1
         if not info["success"]:
@@ -545,6 +561,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "recorded actions are the recovery, never the miss; default 0: none)",
     )
     p.add_argument(
+        "--miss-open",
+        action="store_true",
+        help="with --miss-rate: a missed grasp does not close on nothing; it stops open beside the "
+        "object, up to 0.06 below the grasp pose, and the expert moves onto the object from there",
+    )
+    p.add_argument(
         "--place-miss-rate",
         type=float,
         default=0.0,
@@ -621,6 +643,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             waypoint_offset=args.waypoint_offset,
             settle=args.settle,
             cover_jitter=args.cover_jitter,
+            miss_open=args.miss_open,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -213,6 +213,36 @@ def test_miss_rate_records_recoveries_from_missed_grasps(dataset: Path, tmp_path
             assert np.dot(action[i, :2], miss) > 0  # ... and heads for the object
 
 
+def test_miss_open_records_recoveries_from_open_descents_beside_the_object(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--miss-rate 1 --miss-open: every grasp first descends open beside its cup (never closing on
+    nothing), down to MISS_OPEN_DROP below the grasp pose; the labels there head for the cup, the
+    expert grasps from there, and the demonstrations succeed. Without --miss-rate it is refused."""
+    from hamlet_sim.record import MISS_OPEN_DROP
+    from hamlet_sim.world import GRASP_Z
+
+    out = tmp_path / "miss-open"
+    assert main(["--task", TASK, "--episodes", "2", "--seed", "7", "--out", str(out), "--quiet", "--miss-rate", "1", "--miss-open"]) == 0
+    for k in range(2):
+        t = pq.read_table(out / f"data/chunk-000/episode_{k:06d}.parquet").to_pydict()
+        state, action = np.asarray(t["observation.state"]), np.asarray(t["action"])
+        scene = np.asarray(t["observation.environment_state"])
+        assert not np.any(state[:, 3] == 0.0)  # never closed on nothing
+        beside = []  # frames open, low and 0.035-0.065 from a cup on the table
+        for i, (st, e) in enumerate(zip(state, scene)):
+            for c in (1, 2):
+                d = float(np.hypot(*(e[3 * c:3 * c + 2] - st[:2])))
+                if st[3] == 1.0 and st[2] <= GRASP_Z["cup"] + 1e-6 and MISS_RADIUS[0] - 1e-3 <= d <= MISS_RADIUS[1] + 1e-3:
+                    beside.append((i, c))
+        cups = {c for _, c in beside}
+        assert cups == {1, 2}, beside  # both grasps staged
+        assert min(state[i, 2] for i, _ in beside) >= GRASP_Z["cup"] - MISS_OPEN_DROP - 1e-6
+        for i, c in beside:
+            to_cup = scene[i, 3 * c:3 * c + 2] - state[i, :2]
+            assert np.dot(action[i, :2], to_cup) > 0  # the label heads for the cup
+    assert main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--quiet", "--miss-open"]) == 2
+    assert "miss_open shapes the staged grasp misses; it needs miss_rate > 0" in capsys.readouterr().err
+
+
 def _carried(state: np.ndarray, scene: np.ndarray) -> np.ndarray:
     """Per frame, the index of the object the gripper carries (off the table, at the fingers), or -1."""
     carried = np.full(len(state), -1)
@@ -355,7 +385,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0, cover_jitter=0.0):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0, cover_jitter=0.0, miss_open=False):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 

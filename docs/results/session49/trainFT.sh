@@ -31,11 +31,14 @@
 #   FTj  (session 52) FTt with the three Cover-and-Stack sets the scripted expert drives alone
 #        (clean, noisy, grasp-miss) replaced by session52/record_cj.sh's: the same episodes with
 #        the covering cup put down up to 0.02 per axis off the cube and the stack on that cup
+#   FTo  (session 52) FTt plus session52/record_mo.sh's two Cover-and-Stack sets, whose every grasp
+#        first descends open beside its cup and then moves onto it (where the built-in model's
+#        episodes that never grasp a cup sit)
 # SEED (default 29) is the training seed; another one is written to runs/s49/FT<V>-s<SEED>.
-# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m|j → runs/s49/FT{p,t,d,L,H,S,c,w,m,j} (+ .log)
+# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m|j|o → runs/s49/FT{p,t,d,L,H,S,c,w,m,j,o} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m|j}
+V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m|j|o}
 . docs/results/session42/fs_common.sh
 . docs/results/session49/soup0.sh
 make_soup0
@@ -66,7 +69,11 @@ case $V in
     DATA=$(echo "$DATA" | sed "s#runs/data/s19/clean/CoverAndStack#$CJ/clean/CoverAndStack#; s#runs/data/s19/noisy/CoverAndStack#$CJ/noisy/CoverAndStack#; s#runs/data/s38/gm/CoverAndStack#$CJ/gm/CoverAndStack#")
     [ "$(echo "$DATA" | tr , '\n' | grep -c "^$CJ/")" = 3 ] || { echo "trainFT.sh: FS_DATA changed; fix variant j" >&2; exit 1; }
     EXTRA=(--trim-end $TRIM) ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w, m or j)" >&2; exit 2 ;;
+  o)
+    [ -f runs/data/s52/mo/.done ] || { echo "needs the miss-open sets: docs/results/session52/record_mo.sh" >&2; exit 1; }
+    DATA=$DATA,runs/data/s52/mo/CoverAndStack-a,runs/data/s52/mo/CoverAndStack-b
+    EXTRA=(--trim-end $TRIM,0,0) ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w, m, j or o)" >&2; exit 2 ;;
 esac
 SEED=${SEED:-29}
 OUT=runs/s49/FT$V
