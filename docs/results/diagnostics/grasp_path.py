@@ -32,6 +32,7 @@ def run(client: PolicyClient, env: gym.Env, seed: int, every: int) -> list[str]:
     u = env.unwrapped
     w = u.world
     near, other = u.progress["nearest"], u.progress["other"]
+    cup = w.objects[near].xy.copy()  # where it stands (a grasped cup moves with the fingers)
     lines: list[str] = []
     t, done = 0, False
     arrived, there, closes, grasped = None, 0, 0, None
@@ -57,7 +58,6 @@ def run(client: PolicyClient, env: gym.Env, seed: int, every: int) -> list[str]:
                     break
                 if done:
                     break
-    cup = w.objects[near].xy
     head = (f"seed {seed}: cup to take at ({cup[0]:.3f}, {cup[1]:.3f}); "
             + (f"grasped {grasped[0]} at t {grasped[1]}" if grasped else f"no grasp in {t} steps")
             + ("; never within %.1f and below z %.1f of it" % (NEAR, LOW) if arrived is None
