@@ -8,6 +8,7 @@
 #   S1q  ½ SOUP0 + ½ FTt-s37     (S1t's recipe, training seed 37)
 #   S1w  ½ SOUP0 + ½ FTw-s31     (S1r's run with --lead-weight 4:8 instead of 4:3)
 #   S1-sN  ½ SOUP0 + ½ FTt-sN    (S1t's recipe, training seed N: seeds 41 and 43)
+#   S1o  ½ SOUP0 + ½ FTo-s31     (session 52: S1r's run plus the miss-open Cover-and-Stack sets)
 # Then screen with session49/confirm.sh NAME runs/s50/NAME SEED... (f16, K = 4, zero noise).
 # Usage: means.sh NAME...
 set -euo pipefail
@@ -25,8 +26,9 @@ for N in "$@"; do
     S3c) RUNS=("$(ck FTt)" "$(ck FTc)") W=0.5,0.25,0.25 ;;
     S1q) RUNS=("$(ck FTt-s37)") ;;
     S1w) RUNS=("$(ck FTw-s31)") ;;
+    S1o) RUNS=("$(ck FTo-s31)") ;;
     S1-s*) RUNS=("$(ck FTt-${N#S1-})") ;;
-    *) echo "means.sh: unknown mean $N (expected S1c, S1r, S3, S3c, S1q, S1w or S1-s<SEED>)" >&2; exit 2 ;;
+    *) echo "means.sh: unknown mean $N (expected S1c, S1r, S3, S3c, S1q, S1w, S1o or S1-s<SEED>)" >&2; exit 2 ;;
   esac
   [ -f runs/s50/$N/model.safetensors ] || \
     python docs/results/average_checkpoints.py "$SOUP0_F16" "${RUNS[@]}" runs/s50/$N --weights $W
