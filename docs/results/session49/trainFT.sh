@@ -34,11 +34,13 @@
 #   FTo  (session 52) FTt plus session52/record_mo.sh's two Cover-and-Stack sets, whose every grasp
 #        first descends open beside its cup and then moves onto it (where the built-in model's
 #        episodes that never grasp a cup sit)
+#   FTO  (session 52) FTo with those two sets three times per pass (--data-repeat): more of the
+#        same recovery, to see whether the first grasps it saves grow with it
 # SEED (default 29) is the training seed; another one is written to runs/s49/FT<V>-s<SEED>.
-# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m|j|o → runs/s49/FT{p,t,d,L,H,S,c,w,m,j,o} (+ .log)
+# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m|j|o|O → runs/s49/FT{p,t,d,L,H,S,c,w,m,j,o,O} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m|j|o}
+V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m|j|o|O}
 . docs/results/session42/fs_common.sh
 . docs/results/session49/soup0.sh
 make_soup0
@@ -69,11 +71,12 @@ case $V in
     DATA=$(echo "$DATA" | sed "s#runs/data/s19/clean/CoverAndStack#$CJ/clean/CoverAndStack#; s#runs/data/s19/noisy/CoverAndStack#$CJ/noisy/CoverAndStack#; s#runs/data/s38/gm/CoverAndStack#$CJ/gm/CoverAndStack#")
     [ "$(echo "$DATA" | tr , '\n' | grep -c "^$CJ/")" = 3 ] || { echo "trainFT.sh: FS_DATA changed; fix variant j" >&2; exit 1; }
     EXTRA=(--trim-end $TRIM) ;;
-  o)
+  o|O)
     [ -f runs/data/s52/mo/.done ] || { echo "needs the miss-open sets: docs/results/session52/record_mo.sh" >&2; exit 1; }
     DATA=$DATA,runs/data/s52/mo/CoverAndStack-a,runs/data/s52/mo/CoverAndStack-b
-    EXTRA=(--trim-end $TRIM,0,0) ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w, m, j or o)" >&2; exit 2 ;;
+    EXTRA=(--trim-end $TRIM,0,0)
+    [ "$V" = o ] || EXTRA+=(--data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w, m, j, o or O)" >&2; exit 2 ;;
 esac
 SEED=${SEED:-29}
 OUT=runs/s49/FT$V
