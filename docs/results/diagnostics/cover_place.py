@@ -55,10 +55,11 @@ def blue_pixels(image: np.ndarray) -> int:
 
 
 class ExpertEpisode:
-    """The scripted expert behind the episode interface of PolicyClient: one action per call."""
+    """The scripted expert behind the episode interface of PolicyClient: one action per call.
+    Keyword arguments go to :func:`hamlet_sim.make_expert` (``cover_jitter=…``; stack_place.py)."""
 
-    def __init__(self, env: gym.Env, seed: int) -> None:
-        self.expert = make_expert(env, seed=seed)
+    def __init__(self, env: gym.Env, seed: int, **expert_options: float) -> None:
+        self.expert = make_expert(env, seed=seed, **expert_options)
 
     def __enter__(self) -> "ExpertEpisode":
         return self

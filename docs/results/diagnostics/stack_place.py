@@ -34,30 +34,14 @@ import gymnasium as gym
 import numpy as np
 
 import hamlet_sim  # noqa: F401  (registers the envs)
+from cover_place import ExpertEpisode  # the scripted expert behind the episode interface
 from hamlet_client import PolicyClient
-from hamlet_sim import make_expert
 from hamlet_sim.expert import MAX_COVER_JITTER
 from hamlet_sim.world import STACK_TOL
 
 #: releases of the second cup farther than this from the covering cup are not aimed at the stack
 #: (the policies' misses aimed at it lie within 0.09; the others 0.3–0.6 away)
 AIMED_RADIUS = 0.1
-
-
-class ExpertEpisode:
-    """The scripted expert behind the episode interface of PolicyClient: one action per call."""
-
-    def __init__(self, env: gym.Env, seed: int, cover_jitter: float) -> None:
-        self.expert = make_expert(env, seed=seed, cover_jitter=cover_jitter)
-
-    def __enter__(self) -> "ExpertEpisode":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-    def act(self, images: dict, state: np.ndarray) -> list[np.ndarray]:
-        return [self.expert(None)]
 
 
 def episode(client: PolicyClient | None, env: gym.Env, seed: int, cover_jitter: float = 0.0) -> dict[str, Any]:
@@ -70,7 +54,7 @@ def episode(client: PolicyClient | None, env: gym.Env, seed: int, cover_jitter: 
                            "stacked": False}
     cover: int | None = None
     t, done = 0, False
-    ctx = (ExpertEpisode(env, seed, cover_jitter) if client is None
+    ctx = (ExpertEpisode(env, seed, cover_jitter=cover_jitter) if client is None
            else client.start_episode(u.instruction, episode_id=f"stack-{seed}-{uuid.uuid4().hex[:6]}"))
     with ctx as ep:
         while not done and t < u.step_limit:
