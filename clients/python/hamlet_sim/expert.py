@@ -22,6 +22,15 @@ demonstrated stack lands exactly over the cube, so the data cannot tell "stack o
 cup" from "stack on where the cube was", and a policy whose cover is off-centre is shown only
 the second (session 51). The stack itself is never jittered: it is centred on the cup below.
 
+With ``standoff`` D > 0 (Cover-and-Stack) each cup's carry stops D short of the hover pose above
+its place, along the approach, and waits there a few steps (:data:`STANDOFF_WAIT`) before the
+last straight move and the descent. At the stand-off the place (the cube, or the covering cup)
+is still in view beside the carried cup in both cameras, so the last move is one the images show
+as an offset between the two; without it the carry only ends where the place has been hidden for
+its last 6–10 cm, and a policy has to aim it from where it read the place, absolutely, earlier
+(session 53). The stand-off's speeds and waits have a stream of their own, so the rest of a
+seed's episode is unchanged.
+
 Every pick and place goes through the *hover pose* above the object or the pad (``HOVER_Z``),
 descending and retreating vertically; transits between hover poses go through a random lateral
 waypoint (the approach offset) with a random height bump. Hover poses are therefore fixed points
@@ -58,6 +67,11 @@ MAX_PLACE_JITTER = 0.06
 #: largest cover jitter accepted: a jittered cover must still cover, √2 · 0.02 (plus the grid)
 #: < world.COVER_TOL = 0.03
 MAX_COVER_JITTER = 0.02
+#: largest stand-off accepted (table units): beyond it the place leaves the wrist camera's view
+#: at the hover height (its half width there is 0.07 + 0.3 · HOVER_Z ≈ 0.17)
+MAX_STANDOFF = 0.2
+#: steps the expert waits at a stand-off (inclusive range)
+STANDOFF_WAIT = (2, 4)
 
 
 class ScriptedExpert:
@@ -75,10 +89,17 @@ class ScriptedExpert:
             :data:`WAYPOINT_OFFSET`); 0 makes every transit straight (in x/y; the height bump
             stays). The random draws are the same either way, so the rest of a seed's episode
             (speeds, waits, bumps) does not change with it.
+        standoff: Cover-and-Stack: stop each cup's carry this far (table units, at most
+            :data:`MAX_STANDOFF`) short of its place and wait there before the last move; 0 (the
+            default) carries straight on. Drawn from a stream of its own, like ``cover_jitter``.
     """
 
     def __init__(self, env: gym.Env, seed: int | None = None, place_jitter: float = 0.0,
-                 waypoint_offset: float = WAYPOINT_OFFSET, cover_jitter: float = 0.0) -> None:
+                 waypoint_offset: float = WAYPOINT_OFFSET, cover_jitter: float = 0.0,
+                 standoff: float = 0.0) -> None:
+        if not 0.0 <= standoff <= MAX_STANDOFF:
+            raise ValueError(f"standoff must be in [0, {MAX_STANDOFF}] (table units; the place must stay in the "
+                             f"wrist camera's view), got {standoff}")
         if not 0.0 <= place_jitter <= MAX_PLACE_JITTER:
             raise ValueError(f"place_jitter must be in [0, {MAX_PLACE_JITTER}] (a cube must rest on the pad), got {place_jitter}")
         if not 0.0 <= cover_jitter <= MAX_COVER_JITTER:
@@ -88,11 +109,13 @@ class ScriptedExpert:
         self.place_jitter = float(place_jitter)
         self.waypoint_offset = float(waypoint_offset)
         self.cover_jitter = float(cover_jitter)
+        self.standoff = float(standoff)
         # the unwrapped TabletopEnv (typed loosely: the expert only reads its public state)
         self.env: Any = env.unwrapped
         # a stream of its own: the env's np_random is seeded from the same integer
         self.rng = np.random.default_rng(None if seed is None else [int(seed), 0x5EED])
         self.cover_rng = np.random.default_rng(None if seed is None else [int(seed), 0xC0FE])
+        self.standoff_rng = np.random.default_rng(None if seed is None else [int(seed), 0x57DF])
         self._episode: int | None = None
         self._ops: list[list[Any]] = []
         self._k = 0
@@ -187,11 +210,13 @@ class ScriptedExpert:
     def _go(self, x: float, y: float, z: float) -> None:
         self._ops.append(["move", snap([x, y, z]), *self._speed()])
 
-    def _transit(self, a: tuple[float, float], b: tuple[float, float]) -> None:
-        """Hover over ``a`` → random waypoint → hover over ``b``."""
+    def _transit(self, a: tuple[float, float], b: tuple[float, float], standoff: bool = False) -> None:
+        """Hover over ``a`` → random waypoint → (with ``standoff``: the stand-off short of ``b``
+        and a wait there) → hover over ``b``."""
         va, vb = np.asarray(a), np.asarray(b)
         d = vb - va
         n = float(np.hypot(*d))
+        last = va  # where the last leg to b starts
         if n > 0.1:
             perp = np.array([-d[1], d[0]]) / n
             # one draw whatever the range (uniform(-0, 0) draws too), so the rest of the episode
@@ -199,9 +224,25 @@ class ScriptedExpert:
             w = self.waypoint_offset
             m = (va + vb) / 2 + perp * self.rng.uniform(-w, w)
             self._go(m[0], m[1], HOVER_Z + self.rng.uniform(0.0, WAYPOINT_BUMP))
+            last = m
+        if standoff and self.standoff > 0.0:
+            self._stand_off(last, vb)
         self._go(b[0], b[1], HOVER_Z)
 
-    def _transfer(self, obj: int, kind: str, src: tuple[float, float], dst: tuple[float, float], dst_base: float) -> None:
+    def _stand_off(self, start: np.ndarray, place: np.ndarray) -> None:
+        """Stop ``self.standoff`` short of ``place`` on the way from ``start`` and wait there (its
+        own random stream: the plan's other draws do not move)."""
+        d = place - start
+        n = float(np.hypot(*d))
+        if n <= self.standoff:
+            return  # already closer than the stand-off: nothing to stop short of
+        p = place - d / n * self.standoff
+        rng = self.standoff_rng
+        self._ops.append(["move", snap([p[0], p[1], HOVER_Z]), *(float(rng.uniform(*SPEED_RANGE)) for _ in range(2))])
+        self._ops.append(["wait", int(rng.integers(STANDOFF_WAIT[0], STANDOFF_WAIT[1] + 1))])
+
+    def _transfer(self, obj: int, kind: str, src: tuple[float, float], dst: tuple[float, float], dst_base: float,
+                  standoff: bool = False) -> None:
         if self._at is None:
             self._go(src[0], src[1], HOVER_Z)  # straight from the ready pose
         elif tuple(self._at) != tuple(src):
@@ -210,7 +251,7 @@ class ScriptedExpert:
         self._ops.append(["close", obj])
         self._ops.append(["wait", int(self.rng.integers(0, MAX_WAIT + 1))])
         self._go(src[0], src[1], HOVER_Z)
-        self._transit(src, dst)
+        self._transit(src, dst, standoff)
         self._go(dst[0], dst[1], dst_base + GRASP_Z[kind])
         self._ops.append(["open"])
         self._ops.append(["wait", int(self.rng.integers(0, MAX_WAIT + 1))])
@@ -251,8 +292,8 @@ class ScriptedExpert:
         elif name == "CoverAndStack":
             near, other = env.progress["nearest"], env.progress["other"]
             cover = self._cover_point(lay["cube"])
-            self._transfer(near, "cup", lay["cups"][near - 1], cover, 0.0)
-            self._transfer(other, "cup", lay["cups"][other - 1], cover, CUP_NEST)
+            self._transfer(near, "cup", lay["cups"][near - 1], cover, 0.0, standoff=True)
+            self._transfer(other, "cup", lay["cups"][other - 1], cover, CUP_NEST, standoff=True)
         elif name == "SwapCubes":
             blue, green = lay["blue"], ("right" if lay["blue"] == "left" else "left")
             blue_at = self._on_pad(lay["aux"])
@@ -280,13 +321,14 @@ def move_action(grip: np.ndarray, target: np.ndarray, sxy: float, sz: float, gri
 
 
 def make_expert(env: gym.Env, seed: int | None = None, place_jitter: float = 0.0,
-                waypoint_offset: float = WAYPOINT_OFFSET, cover_jitter: float = 0.0) -> ScriptedExpert:
+                waypoint_offset: float = WAYPOINT_OFFSET, cover_jitter: float = 0.0,
+                standoff: float = 0.0) -> ScriptedExpert:
     """A scripted expert for ``env``: a callable ``expert(obs) -> action`` (float32 ``(4,)``).
 
     The expert follows the env across resets (it re-plans at the first call of each episode);
     ``seed`` makes its randomization (speeds, approach waypoints, waits, place jitter)
-    reproducible. ``place_jitter``, ``waypoint_offset``, ``cover_jitter``: see
+    reproducible. ``place_jitter``, ``waypoint_offset``, ``cover_jitter``, ``standoff``: see
     :class:`ScriptedExpert`.
     """
     return ScriptedExpert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset,
-                          cover_jitter=cover_jitter)
+                          cover_jitter=cover_jitter, standoff=standoff)

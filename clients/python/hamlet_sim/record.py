@@ -41,7 +41,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from . import ACTION_NAMES, FPS, INSTRUCTIONS, SCENE_NAMES, STATE_NAMES, TASKS, make, make_expert, task_name
-from .expert import MAX_COVER_JITTER, MAX_PLACE_JITTER, MAX_WAYPOINT_OFFSET, WAYPOINT_OFFSET, move_action
+from .expert import MAX_COVER_JITTER, MAX_PLACE_JITTER, MAX_STANDOFF, MAX_WAYPOINT_OFFSET, WAYPOINT_OFFSET, move_action
 from .reactive import ReactiveExpert
 from .world import GRASP_TOL, IMAGE_SIZE, snap
 
@@ -179,6 +179,7 @@ def rollout_expert(
     settle: int = 0,
     cover_jitter: float = 0.0,
     miss_open: bool = False,
+    standoff: float = 0.0,
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -223,6 +224,10 @@ def rollout_expert(
     up to that much per axis (still covering), and the other cup is stacked on it there (see
     :class:`hamlet_sim.expert.ScriptedExpert`).
 
+    ``standoff`` > 0 (Cover-and-Stack): each cup's carry stops that far short of its place, with
+    the place still in view, and waits there before the last move (see
+    :class:`hamlet_sim.expert.ScriptedExpert`).
+
     ``settle`` > 0: after a success the expert goes on for that many more steps, recorded like
     the others: it finishes its last move (Pick-and-Place: onto the exact ready pose, which the
     task counts as reached 0.03 away, about one full-speed step short) and then holds still.
@@ -231,7 +236,7 @@ def rollout_expert(
     """
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset,
-                         cover_jitter=cover_jitter)
+                         cover_jitter=cover_jitter, standoff=standoff)
     noise_rng = np.random.default_rng([int(seed), 0xDA27])
     miss_rng = np.random.default_rng([int(seed), 0x3155])
     observations, actions, scenes = [], [], []
@@ -355,6 +360,7 @@ def record(
     settle: int = 0,
     cover_jitter: float = 0.0,
     miss_open: bool = False,
+    standoff: float = 0.0,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -366,7 +372,8 @@ def record(
     tell where to go); used to oversample that phase in training.
 
     ``action_noise``, ``miss_rate``, ``place_jitter``, ``place_miss_rate``,
-    ``waypoint_offset``, ``settle``, ``cover_jitter`` and ``miss_open``: see :func:`rollout_expert`.
+    ``waypoint_offset``, ``settle``, ``cover_jitter``, ``miss_open`` and ``standoff``: see
+    :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
@@ -383,6 +390,7 @@ def record(
     if settle < 0:
         raise ValueError(f"settle must be at least 0 (steps after the success), got {settle}")
     _check_cover_jitter(task, cover_jitter, place_miss_rate)
+    _check_standoff(task, standoff)
     if miss_open and miss_rate == 0:
         raise ValueError("miss_open shapes the staged grasp misses; it needs miss_rate > 0")
     writer = DatasetWriter(out, task, overwrite=overwrite)
@@ -399,7 +407,7 @@ def record(
             )
         observations, actions, info, scenes = rollout_expert(
             env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate, waypoint_offset, settle=settle,
-            cover_jitter=cover_jitter, miss_open=miss_open,
+            cover_jitter=cover_jitter, miss_open=miss_open, standoff=standoff,
         )
         attempt += 1
         if not info["success"]:
@@ -429,6 +437,15 @@ def _check_cover_jitter(task: str, cover_jitter: float, place_miss_rate: float) 
         # planned stack would then aim at the jittered point, off the cup it should stack on
         raise ValueError("cover_jitter cannot be combined with place_miss_rate > 0: a recovered cover is "
                          "centred on the cube, and the stack would not be on the covering cup")
+
+
+def _check_standoff(task: str, standoff: float) -> None:
+    """Refuse a stand-off the expert cannot demonstrate, naming why."""
+    if not 0.0 <= standoff <= MAX_STANDOFF:
+        raise ValueError(f"standoff must be in [0, {MAX_STANDOFF}] (table units; the place must stay in the "
+                         f"wrist camera's view), got {standoff}")
+    if standoff > 0.0 and task_name(task) != "CoverAndStack":
+        raise ValueError(f"standoff applies only to CoverAndStack (its two cup places), not {task!r}")
 
 
 class DatasetWriter:
@@ -593,6 +610,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "there (default 0: centred; not with --place-miss-rate)",
     )
     p.add_argument(
+        "--standoff",
+        type=float,
+        default=0.0,
+        metavar="D",
+        help=f"Cover-and-Stack: stop each cup's carry D short of its place (table units, at most "
+        f"{MAX_STANDOFF}), where the place is still in view, and wait there a few steps before the "
+        "last move (default 0: carry straight on)",
+    )
+    p.add_argument(
         "--waypoint-offset",
         type=float,
         default=WAYPOINT_OFFSET,
@@ -644,6 +670,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             settle=args.settle,
             cover_jitter=args.cover_jitter,
             miss_open=args.miss_open,
+            standoff=args.standoff,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -357,6 +357,36 @@ def test_cover_jitter_records_off_centre_covers_with_the_stack_on_the_cup(tmp_pa
     assert "cover_jitter applies only to CoverAndStack, not 'SwapCubes'" in capsys.readouterr().err
 
 
+def test_standoff_records_a_wait_short_of_each_cup_place(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--standoff: the recorded carries stop and wait (zero x/y/z actions with a cup held) about
+    the stand-off from where the cup is then put down; the plain recording has no such wait;
+    other tasks and out-of-range distances are refused by name."""
+    waits = {}
+    for flags in ([], ["--standoff", "0.15"]):
+        out = tmp_path / f"so{len(flags)}"
+        assert main(["--task", TASK, "--episodes", "2", "--seed", "3", "--out", str(out), "--quiet", *flags]) == 0
+        found = []
+        for k in range(2):
+            t = pq.read_table(out / f"data/chunk-000/episode_{k:06d}.parquet").to_pydict()
+            state, action = np.asarray(t["observation.state"]), np.asarray(t["action"])
+            scene = np.asarray(t["observation.environment_state"])
+            for i in range(len(action)):
+                held_still = action[i, 3] > 0 and not action[i, :3].any() and state[i, 3] < 1.0
+                release = next((r for r in range(i, len(action)) if action[r, 3] < 0), None)
+                if held_still and release is not None and state[i, 2] > 0.25:  # high: not a grasp's wait
+                    found.append(float(np.hypot(*(state[release, :2] - state[i, :2]))))
+        waits[len(flags)] = found
+    assert not waits[0]
+    assert waits[2] and all(abs(d - 0.15) < 0.01 for d in waits[2]), waits[2]
+    for flags, message in (
+        (["--standoff", "0.3"], "standoff must be in [0, 0.2]"),
+    ):
+        assert main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--quiet", *flags]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["--task", "SwapCubes", "--episodes", "1", "--out", str(tmp_path / "y"), "--quiet", "--standoff", "0.1"]) == 2
+    assert "standoff applies only to CoverAndStack (its two cup places), not 'SwapCubes'" in capsys.readouterr().err
+
+
 def test_action_noise_must_be_a_fraction(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--action-noise", "-0.1"])
@@ -385,7 +415,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0, cover_jitter=0.0, miss_open=False):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0, cover_jitter=0.0, miss_open=False, standoff=0.0):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 

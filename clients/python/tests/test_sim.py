@@ -375,6 +375,72 @@ def test_cover_jitter_covers_off_centre_and_stacks_on_the_covering_cup() -> None
         make_expert(make("CoverAndStack"), cover_jitter=MAX_COVER_JITTER + 0.01)
 
 
+def _standoff_plan(seed: int, standoff: float) -> tuple[list[list], bool, list[tuple[bool, bool]]]:
+    """The expert's Cover-and-Stack plan (as planned), whether it succeeded and, at each step that
+    starts a stand-off's wait, whether the table and the wrist camera show the place (the cube, or
+    the covering cup: the scene rendered again without it differs)."""
+    env = make("CoverAndStack")
+    env.reset(seed=seed)
+    w = env.unwrapped.world
+    expert = make_expert(env, seed=seed, standoff=standoff)
+    plan: list[list] = []
+    seen = []
+    info: dict = {}
+    done = False
+    while not done:
+        if plan and expert.phase < len(plan) and plan[expert.phase][0] == "wait" and plan[expert.phase - 1][0] == "move" \
+                and w.held is not None and expert.phase not in {k for k, _ in seen}:
+            covering = [i for i, o in enumerate(w.objects) if o.covers is not None]
+            place = covering[0] if covering else next(i for i, o in enumerate(w.objects) if o.kind == "cube")
+            table, wrist = w.render_table(), w.render_wrist()
+            saved = w.objects[place].xy.copy()
+            w.objects[place].xy = np.array([-5.0, -5.0])
+            shown = (bool((table != w.render_table()).any()), bool((wrist != w.render_wrist()).any()))
+            w.objects[place].xy = saved
+            seen.append((expert.phase, shown))
+        a = expert()
+        if not plan:
+            plan = [list(op) for op in expert._ops]  # the waits count down as they run
+        _, _, term, trunc, info = env.step(a)
+        done = term or trunc
+    return plan, bool(info["success"]), [s for _, s in seen]
+
+
+def test_standoff_stops_short_in_view_of_the_place_and_waits() -> None:
+    """standoff: each cup's carry gets one more move, to a point the stand-off short of its place's
+    hover pose on the line from where the last leg starts, and a wait there of STANDOFF_WAIT
+    steps; from there the place shows in both cameras, and the episode still succeeds. Its own
+    random stream: every other operation is the plain plan's, the same speeds and waits."""
+    from hamlet_sim.expert import MAX_STANDOFF, STANDOFF_WAIT
+
+    stand_offs = 0
+    for seed in range(6):
+        plan, ok, seen = _standoff_plan(seed, 0.15)
+        plan0, ok0, _ = _standoff_plan(seed, 0.0)
+        assert ok and ok0
+        extra = len(plan) - len(plan0)
+        assert extra in (2, 4)  # a carry that starts closer than the stand-off gets none
+        i = j = 0
+        while i < len(plan):
+            if j < len(plan0) and plan[i][0] == plan0[j][0] and (plan[i][0] != "move" or np.array_equal(plan[i][1], plan0[j][1])):
+                assert plan[i][2:] == plan0[j][2:]  # the same speeds, closes, opens and waits
+                i, j = i + 1, j + 1
+                continue
+            # an inserted stand-off: a move, a wait, then the plain plan's move to the hover pose
+            assert plan[i][0] == "move" and plan[i + 1][0] == "wait"
+            assert STANDOFF_WAIT[0] <= plan[i + 1][1] <= STANDOFF_WAIT[1]
+            hover = plan[i + 2][1]
+            assert plan[i + 2][0] == "move" and hover[2] == plan[i][1][2]
+            assert abs(float(np.hypot(*(hover[:2] - plan[i][1][:2]))) - 0.15) <= 2 * GRID
+            stand_offs += 1
+            i += 2
+        assert j == len(plan0)
+        assert len(seen) == extra // 2 and all(table and wrist for table, wrist in seen), seen
+    assert stand_offs >= 8
+    with pytest.raises(ValueError, match="standoff must be in"):
+        make_expert(make("CoverAndStack"), standoff=MAX_STANDOFF + 0.01)
+
+
 def _carry_detours(name: str, seed: int, **kw: float) -> tuple[list[float], list[np.ndarray], bool]:
     """The expert's episode: per carry (grasp to release), the largest distance of the
     gripper's xy path from the straight line between the grasp and the release points; and

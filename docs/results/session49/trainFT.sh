@@ -36,11 +36,15 @@
 #        episodes that never grasp a cup sit)
 #   FTO  (session 52) FTo with those two sets three times per pass (--data-repeat): more of the
 #        same recovery, to see whether the first grasps it saves grow with it
+#   FTs  (session 53) FTt with the five Cover-and-Stack sets (clean, noisy, place-miss a and b,
+#        grasp-miss) replaced by session53/record_so.sh's: the same episodes with each cup's carry
+#        stopping 0.15 short of its place, in view of it, and waiting there before the last move
+#   FTsH (session 53) FTs at lr 1e-4 (FTs at 3e-5 never stopped short in closed loop)
 # SEED (default 29) is the training seed; another one is written to runs/s49/FT<V>-s<SEED>.
-# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m|j|o|O → runs/s49/FT{p,t,d,L,H,S,c,w,m,j,o,O} (+ .log)
+# Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m|j|o|O|s|sH → runs/s49/FT{p,t,d,L,H,S,c,w,m,j,o,O,s,sH} (+ .log)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m|j|o|O}
+V=${1:?usage: trainFT.sh p|t|d|L|H|S|c|w|m|j|o|O|s|sH}
 . docs/results/session42/fs_common.sh
 . docs/results/session49/soup0.sh
 make_soup0
@@ -76,7 +80,14 @@ case $V in
     DATA=$DATA,runs/data/s52/mo/CoverAndStack-a,runs/data/s52/mo/CoverAndStack-b
     EXTRA=(--trim-end $TRIM,0,0)
     [ "$V" = o ] || EXTRA+=(--data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
-  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w, m, j, o or O)" >&2; exit 2 ;;
+  s|sH)
+    [ -f runs/data/s53/so/.done ] || { echo "needs the stand-off sets: docs/results/session53/record_so.sh" >&2; exit 1; }
+    SO=runs/data/s53/so
+    DATA=$(echo "$DATA" | sed "s#runs/data/s19/clean/CoverAndStack#$SO/clean/CoverAndStack#; s#runs/data/s19/noisy/CoverAndStack#$SO/noisy/CoverAndStack#; s#runs/data/s19/pm/a#$SO/pm/a#; s#runs/data/s19/pm/b#$SO/pm/b#; s#runs/data/s38/gm/CoverAndStack#$SO/gm/CoverAndStack#")
+    [ "$(echo "$DATA" | tr , '\n' | grep -c "^$SO/")" = 5 ] || { echo "trainFT.sh: FS_DATA changed; fix variant s" >&2; exit 1; }
+    EXTRA=(--trim-end $TRIM)
+    [ "$V" = s ] || LR=1e-4 ;;
+  *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w, m, j, o, O, s or sH)" >&2; exit 2 ;;
 esac
 SEED=${SEED:-29}
 OUT=runs/s49/FT$V
