@@ -23,7 +23,7 @@ cup" from "stack on where the cube was", and a policy whose cover is off-centre 
 the second (session 51). The stack itself is never jittered: it is centred on the cup below.
 
 With ``standoff`` D > 0 (Cover-and-Stack) each cup's carry stops D short of the hover pose above
-its place, along the approach, and waits there a few steps (:data:`STANDOFF_WAIT`) before the
+its place, along the approach, and waits there a few steps (``standoff_wait`` to 2 more) before the
 last straight move and the descent. At the stand-off the place (the cube, or the covering cup)
 is still in view beside the carried cup in both cameras, so the last move is one the images show
 as an offset between the two; without it the carry only ends where the place has been hidden for
@@ -70,8 +70,11 @@ MAX_COVER_JITTER = 0.02
 #: largest stand-off accepted (table units): beyond it the place leaves the wrist camera's view
 #: at the hover height (its half width there is 0.07 + 0.3 · HOVER_Z ≈ 0.17)
 MAX_STANDOFF = 0.2
-#: steps the expert waits at a stand-off (inclusive range)
-STANDOFF_WAIT = (2, 4)
+#: the fewest steps the expert waits at a stand-off by default; it waits up to STANDOFF_WAIT_SPREAD more
+STANDOFF_WAIT = 2
+STANDOFF_WAIT_SPREAD = 2
+#: the longest shortest wait accepted (a chunk's worth: 16 actions)
+MAX_STANDOFF_WAIT = 16
 
 
 class ScriptedExpert:
@@ -92,11 +95,15 @@ class ScriptedExpert:
         standoff: Cover-and-Stack: stop each cup's carry this far (table units, at most
             :data:`MAX_STANDOFF`) short of its place and wait there before the last move; 0 (the
             default) carries straight on. Drawn from a stream of its own, like ``cover_jitter``.
+        standoff_wait: the fewest steps of that wait (default :data:`STANDOFF_WAIT`, at most
+            :data:`MAX_STANDOFF_WAIT`); each wait is drawn up to :data:`STANDOFF_WAIT_SPREAD` longer.
     """
 
     def __init__(self, env: gym.Env, seed: int | None = None, place_jitter: float = 0.0,
                  waypoint_offset: float = WAYPOINT_OFFSET, cover_jitter: float = 0.0,
-                 standoff: float = 0.0) -> None:
+                 standoff: float = 0.0, standoff_wait: int = STANDOFF_WAIT) -> None:
+        if not 0 <= standoff_wait <= MAX_STANDOFF_WAIT:
+            raise ValueError(f"standoff_wait must be in [0, {MAX_STANDOFF_WAIT}] (steps), got {standoff_wait}")
         if not 0.0 <= standoff <= MAX_STANDOFF:
             raise ValueError(f"standoff must be in [0, {MAX_STANDOFF}] (table units; the place must stay in the "
                              f"wrist camera's view), got {standoff}")
@@ -110,6 +117,7 @@ class ScriptedExpert:
         self.waypoint_offset = float(waypoint_offset)
         self.cover_jitter = float(cover_jitter)
         self.standoff = float(standoff)
+        self.standoff_wait = int(standoff_wait)
         # the unwrapped TabletopEnv (typed loosely: the expert only reads its public state)
         self.env: Any = env.unwrapped
         # a stream of its own: the env's np_random is seeded from the same integer
@@ -217,15 +225,20 @@ class ScriptedExpert:
         d = vb - va
         n = float(np.hypot(*d))
         last = va  # where the last leg to b starts
+        standoff = standoff and self.standoff > 0.0
         if n > 0.1:
             perp = np.array([-d[1], d[0]]) / n
             # one draw whatever the range (uniform(-0, 0) draws too), so the rest of the episode
             # does not depend on it
             w = self.waypoint_offset
             m = (va + vb) / 2 + perp * self.rng.uniform(-w, w)
-            self._go(m[0], m[1], HOVER_Z + self.rng.uniform(0.0, WAYPOINT_BUMP))
-            last = m
-        if standoff and self.standoff > 0.0:
+            waypoint = ["move", snap([m[0], m[1], HOVER_Z + self.rng.uniform(0.0, WAYPOINT_BUMP)]), *self._speed()]
+            # a waypoint nearer the place than the stand-off would leave no leg to stop short on:
+            # then the carry goes straight (its draws made all the same)
+            if not standoff or float(np.hypot(*(vb - m))) > self.standoff:
+                self._ops.append(waypoint)
+                last = m
+        if standoff:
             self._stand_off(last, vb)
         self._go(b[0], b[1], HOVER_Z)
 
@@ -239,7 +252,7 @@ class ScriptedExpert:
         p = place - d / n * self.standoff
         rng = self.standoff_rng
         self._ops.append(["move", snap([p[0], p[1], HOVER_Z]), *(float(rng.uniform(*SPEED_RANGE)) for _ in range(2))])
-        self._ops.append(["wait", int(rng.integers(STANDOFF_WAIT[0], STANDOFF_WAIT[1] + 1))])
+        self._ops.append(["wait", self.standoff_wait + int(rng.integers(0, STANDOFF_WAIT_SPREAD + 1))])
 
     def _transfer(self, obj: int, kind: str, src: tuple[float, float], dst: tuple[float, float], dst_base: float,
                   standoff: bool = False) -> None:
@@ -322,13 +335,13 @@ def move_action(grip: np.ndarray, target: np.ndarray, sxy: float, sz: float, gri
 
 def make_expert(env: gym.Env, seed: int | None = None, place_jitter: float = 0.0,
                 waypoint_offset: float = WAYPOINT_OFFSET, cover_jitter: float = 0.0,
-                standoff: float = 0.0) -> ScriptedExpert:
+                standoff: float = 0.0, standoff_wait: int = STANDOFF_WAIT) -> ScriptedExpert:
     """A scripted expert for ``env``: a callable ``expert(obs) -> action`` (float32 ``(4,)``).
 
     The expert follows the env across resets (it re-plans at the first call of each episode);
     ``seed`` makes its randomization (speeds, approach waypoints, waits, place jitter)
-    reproducible. ``place_jitter``, ``waypoint_offset``, ``cover_jitter``, ``standoff``: see
-    :class:`ScriptedExpert`.
+    reproducible. ``place_jitter``, ``waypoint_offset``, ``cover_jitter``, ``standoff``,
+    ``standoff_wait``: see :class:`ScriptedExpert`.
     """
     return ScriptedExpert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset,
-                          cover_jitter=cover_jitter, standoff=standoff)
+                          cover_jitter=cover_jitter, standoff=standoff, standoff_wait=standoff_wait)

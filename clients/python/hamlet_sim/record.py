@@ -41,7 +41,8 @@ from PIL import Image
 from tqdm import tqdm
 
 from . import ACTION_NAMES, FPS, INSTRUCTIONS, SCENE_NAMES, STATE_NAMES, TASKS, make, make_expert, task_name
-from .expert import MAX_COVER_JITTER, MAX_PLACE_JITTER, MAX_STANDOFF, MAX_WAYPOINT_OFFSET, WAYPOINT_OFFSET, move_action
+from .expert import (MAX_COVER_JITTER, MAX_PLACE_JITTER, MAX_STANDOFF, MAX_STANDOFF_WAIT, MAX_WAYPOINT_OFFSET, STANDOFF_WAIT,
+                     STANDOFF_WAIT_SPREAD, WAYPOINT_OFFSET, move_action)
 from .reactive import ReactiveExpert
 from .world import GRASP_TOL, IMAGE_SIZE, snap
 
@@ -180,6 +181,7 @@ def rollout_expert(
     cover_jitter: float = 0.0,
     miss_open: bool = False,
     standoff: float = 0.0,
+    standoff_wait: int = STANDOFF_WAIT,
 ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], dict[str, Any], list[np.ndarray]]:
     """One expert episode: observations before each action, the actions, the last info, and
     the privileged scene vector before each action (``TabletopEnv.scene_state``).
@@ -225,8 +227,8 @@ def rollout_expert(
     :class:`hamlet_sim.expert.ScriptedExpert`).
 
     ``standoff`` > 0 (Cover-and-Stack): each cup's carry stops that far short of its place, with
-    the place still in view, and waits there before the last move (see
-    :class:`hamlet_sim.expert.ScriptedExpert`).
+    the place still in view, and waits there ``standoff_wait`` to 2 more steps before the last
+    move (see :class:`hamlet_sim.expert.ScriptedExpert`).
 
     ``settle`` > 0: after a success the expert goes on for that many more steps, recorded like
     the others: it finishes its last move (Pick-and-Place: onto the exact ready pose, which the
@@ -236,7 +238,7 @@ def rollout_expert(
     """
     obs, info = env.reset(seed=seed)
     expert = make_expert(env, seed=seed, place_jitter=place_jitter, waypoint_offset=waypoint_offset,
-                         cover_jitter=cover_jitter, standoff=standoff)
+                         cover_jitter=cover_jitter, standoff=standoff, standoff_wait=standoff_wait)
     noise_rng = np.random.default_rng([int(seed), 0xDA27])
     miss_rng = np.random.default_rng([int(seed), 0x3155])
     observations, actions, scenes = [], [], []
@@ -361,6 +363,7 @@ def record(
     cover_jitter: float = 0.0,
     miss_open: bool = False,
     standoff: float = 0.0,
+    standoff_wait: int = STANDOFF_WAIT,
 ) -> dict[str, Any]:
     """Record ``episodes`` expert demonstrations of ``task`` into ``out``; returns ``info.json``.
 
@@ -372,8 +375,8 @@ def record(
     tell where to go); used to oversample that phase in training.
 
     ``action_noise``, ``miss_rate``, ``place_jitter``, ``place_miss_rate``,
-    ``waypoint_offset``, ``settle``, ``cover_jitter``, ``miss_open`` and ``standoff``: see
-    :func:`rollout_expert`.
+    ``waypoint_offset``, ``settle``, ``cover_jitter``, ``miss_open``, ``standoff`` and
+    ``standoff_wait``: see :func:`rollout_expert`.
     """
     if first_frames is not None and first_frames < 1:
         raise ValueError(f"first_frames must be at least 1, got {first_frames}")
@@ -390,7 +393,7 @@ def record(
     if settle < 0:
         raise ValueError(f"settle must be at least 0 (steps after the success), got {settle}")
     _check_cover_jitter(task, cover_jitter, place_miss_rate)
-    _check_standoff(task, standoff)
+    _check_standoff(task, standoff, standoff_wait)
     if miss_open and miss_rate == 0:
         raise ValueError("miss_open shapes the staged grasp misses; it needs miss_rate > 0")
     writer = DatasetWriter(out, task, overwrite=overwrite)
@@ -407,7 +410,7 @@ def record(
             )
         observations, actions, info, scenes = rollout_expert(
             env, attempt, action_noise, miss_rate, place_jitter, place_miss_rate, waypoint_offset, settle=settle,
-            cover_jitter=cover_jitter, miss_open=miss_open, standoff=standoff,
+            cover_jitter=cover_jitter, miss_open=miss_open, standoff=standoff, standoff_wait=standoff_wait,
         )
         attempt += 1
         if not info["success"]:
@@ -439,8 +442,12 @@ def _check_cover_jitter(task: str, cover_jitter: float, place_miss_rate: float) 
                          "centred on the cube, and the stack would not be on the covering cup")
 
 
-def _check_standoff(task: str, standoff: float) -> None:
+def _check_standoff(task: str, standoff: float, standoff_wait: int = STANDOFF_WAIT) -> None:
     """Refuse a stand-off the expert cannot demonstrate, naming why."""
+    if not 0 <= standoff_wait <= MAX_STANDOFF_WAIT:
+        raise ValueError(f"standoff_wait must be in [0, {MAX_STANDOFF_WAIT}] (steps), got {standoff_wait}")
+    if standoff_wait != STANDOFF_WAIT and standoff == 0.0:
+        raise ValueError("standoff_wait is the wait at a stand-off; it needs standoff > 0")
     if not 0.0 <= standoff <= MAX_STANDOFF:
         raise ValueError(f"standoff must be in [0, {MAX_STANDOFF}] (table units; the place must stay in the "
                          f"wrist camera's view), got {standoff}")
@@ -619,6 +626,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         "last move (default 0: carry straight on)",
     )
     p.add_argument(
+        "--standoff-wait",
+        type=int,
+        default=STANDOFF_WAIT,
+        metavar="N",
+        help=f"with --standoff: wait N to N+{STANDOFF_WAIT_SPREAD} steps there (at most {MAX_STANDOFF_WAIT}; "
+        f"default {STANDOFF_WAIT})",
+    )
+    p.add_argument(
         "--waypoint-offset",
         type=float,
         default=WAYPOINT_OFFSET,
@@ -671,6 +686,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             cover_jitter=args.cover_jitter,
             miss_open=args.miss_open,
             standoff=args.standoff,
+            standoff_wait=args.standoff_wait,
         )
     except (ValueError, FileExistsError) as e:
         print(f"error: {e}", file=sys.stderr)

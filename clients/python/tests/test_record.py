@@ -380,6 +380,8 @@ def test_standoff_records_a_wait_short_of_each_cup_place(tmp_path: Path, capsys:
     assert waits[2] and all(abs(d - 0.15) < 0.01 for d in waits[2]), waits[2]
     for flags, message in (
         (["--standoff", "0.3"], "standoff must be in [0, 0.2]"),
+        (["--standoff", "0.1", "--standoff-wait", "17"], "standoff_wait must be in [0, 16]"),
+        (["--standoff-wait", "8"], "standoff_wait is the wait at a stand-off; it needs standoff > 0"),
     ):
         assert main(["--task", TASK, "--episodes", "1", "--out", str(tmp_path / "x"), "--quiet", *flags]) == 2
         assert message in capsys.readouterr().err
@@ -415,7 +417,7 @@ def test_gives_up_when_the_expert_keeps_failing(tmp_path: Path, monkeypatch: pyt
 
     calls = []
 
-    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0, cover_jitter=0.0, miss_open=False, standoff=0.0):  # type: ignore[no-untyped-def]
+    def failing(env, seed, action_noise=0.0, miss_rate=0.0, place_jitter=0.0, place_miss_rate=0.0, waypoint_offset=0.06, settle=0, cover_jitter=0.0, miss_open=False, standoff=0.0, standoff_wait=2):  # type: ignore[no-untyped-def]
         calls.append(seed)
         return [], [], {"success": False}, []
 

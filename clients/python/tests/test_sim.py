@@ -375,14 +375,14 @@ def test_cover_jitter_covers_off_centre_and_stacks_on_the_covering_cup() -> None
         make_expert(make("CoverAndStack"), cover_jitter=MAX_COVER_JITTER + 0.01)
 
 
-def _standoff_plan(seed: int, standoff: float) -> tuple[list[list], bool, list[tuple[bool, bool]]]:
+def _standoff_plan(seed: int, standoff: float, **kw: int) -> tuple[list[list], bool, list[tuple[bool, bool]]]:
     """The expert's Cover-and-Stack plan (as planned), whether it succeeded and, at each step that
     starts a stand-off's wait, whether the table and the wrist camera show the place (the cube, or
     the covering cup: the scene rendered again without it differs)."""
     env = make("CoverAndStack")
     env.reset(seed=seed)
     w = env.unwrapped.world
-    expert = make_expert(env, seed=seed, standoff=standoff)
+    expert = make_expert(env, seed=seed, standoff=standoff, **kw)
     plan: list[list] = []
     seen = []
     info: dict = {}
@@ -409,36 +409,44 @@ def _standoff_plan(seed: int, standoff: float) -> tuple[list[list], bool, list[t
 def test_standoff_stops_short_in_view_of_the_place_and_waits() -> None:
     """standoff: each cup's carry gets one more move, to a point the stand-off short of its place's
     hover pose on the line from where the last leg starts, and a wait there of STANDOFF_WAIT
-    steps; from there the place shows in both cameras, and the episode still succeeds. Its own
-    random stream: every other operation is the plain plan's, the same speeds and waits."""
-    from hamlet_sim.expert import MAX_STANDOFF, STANDOFF_WAIT
+    steps (a transit waypoint nearer the place than that is left out); from there the place
+    shows in both cameras, and the episode still succeeds. Its own random stream: every other
+    operation is the plain plan's, the same speeds and waits."""
+    from hamlet_sim.expert import HOVER_Z, MAX_STANDOFF, MAX_STANDOFF_WAIT, STANDOFF_WAIT, STANDOFF_WAIT_SPREAD
 
-    stand_offs = 0
-    for seed in range(6):
-        plan, ok, seen = _standoff_plan(seed, 0.15)
+    dropped = 0
+    for seed in range(8):
+        wait = STANDOFF_WAIT if seed % 2 else 10  # the default wait, and a longer one
+        plan, ok, seen = _standoff_plan(seed, 0.15, standoff_wait=wait)
         plan0, ok0, _ = _standoff_plan(seed, 0.0)
         assert ok and ok0
-        extra = len(plan) - len(plan0)
-        assert extra in (2, 4)  # a carry that starts closer than the stand-off gets none
-        i = j = 0
-        while i < len(plan):
-            if j < len(plan0) and plan[i][0] == plan0[j][0] and (plan[i][0] != "move" or np.array_equal(plan[i][1], plan0[j][1])):
-                assert plan[i][2:] == plan0[j][2:]  # the same speeds, closes, opens and waits
+        i = j = stand_offs = 0
+        while j < len(plan0):
+            op, op0 = plan[i], plan0[j]
+            if op[0] == op0[0] and (op[0] != "move" or np.array_equal(op[1], op0[1])):
+                assert op[2:] == op0[2:]  # the same speeds, closes, opens and waits
                 i, j = i + 1, j + 1
-                continue
-            # an inserted stand-off: a move, a wait, then the plain plan's move to the hover pose
-            assert plan[i][0] == "move" and plan[i + 1][0] == "wait"
-            assert STANDOFF_WAIT[0] <= plan[i + 1][1] <= STANDOFF_WAIT[1]
-            hover = plan[i + 2][1]
-            assert plan[i + 2][0] == "move" and hover[2] == plan[i][1][2]
-            assert abs(float(np.hypot(*(hover[:2] - plan[i][1][:2]))) - 0.15) <= 2 * GRID
-            stand_offs += 1
-            i += 2
-        assert j == len(plan0)
-        assert len(seen) == extra // 2 and all(table and wrist for table, wrist in seen), seen
-    assert stand_offs >= 8
+            elif op[0] == "move" and plan[i + 1][0] == "wait":
+                # a stand-off: a move, a wait, then the plain plan's move to the hover pose
+                assert wait <= plan[i + 1][1] <= wait + STANDOFF_WAIT_SPREAD
+                hover = plan[i + 2][1]
+                assert plan[i + 2][0] == "move" and hover[2] == op[1][2] and abs(hover[2] - HOVER_Z) <= GRID
+                assert abs(float(np.hypot(*(hover[:2] - op[1][:2]))) - 0.15) <= 2 * GRID
+                stand_offs += 1
+                i += 2
+            else:
+                # a waypoint left out: within the stand-off of the place, and a stand-off follows
+                assert op0[0] == "move" and op0[1][2] >= HOVER_Z - GRID and plan0[j + 1][0] == "move"
+                assert float(np.hypot(*(plan0[j + 1][1][:2] - op0[1][:2]))) <= 0.15 + GRID
+                dropped += 1
+                j += 1
+        assert i == len(plan)
+        assert stand_offs == 2 and len(seen) == 2 and all(table and wrist for table, wrist in seen), seen
+    assert dropped > 0  # the seeds include carries whose waypoint was too near
     with pytest.raises(ValueError, match="standoff must be in"):
         make_expert(make("CoverAndStack"), standoff=MAX_STANDOFF + 0.01)
+    with pytest.raises(ValueError, match="standoff_wait must be in"):
+        make_expert(make("CoverAndStack"), standoff=0.15, standoff_wait=MAX_STANDOFF_WAIT + 1)
 
 
 def _carry_detours(name: str, seed: int, **kw: float) -> tuple[list[float], list[np.ndarray], bool]:

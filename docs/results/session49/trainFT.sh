@@ -40,6 +40,10 @@
 #        grasp-miss) replaced by session53/record_so.sh's: the same episodes with each cup's carry
 #        stopping 0.15 short of its place, in view of it, and waiting there before the last move
 #   FTsH (session 53) FTs at lr 1e-4 (FTs at 3e-5 never stopped short in closed loop)
+#        FTs and FTsH read runs/data/s53/so, recorded by commit e4abac7's expert (no stand-off in
+#        the carries whose waypoint lay within 0.15 of the place); with SO=runs/data/s53/soN
+#        (record_so.sh's OUT: so2 the fixed expert's, so3 with WAIT=10) they are written to
+#        FTsN / FTsNH
 # SEED (default 29) is the training seed; another one is written to runs/s49/FT<V>-s<SEED>.
 # Usage: [THREADS=N] [SEED=S] trainFT.sh p|t|d|L|H|S|c|w|m|j|o|O|s|sH → runs/s49/FT{p,t,d,L,H,S,c,w,m,j,o,O,s,sH} (+ .log)
 set -euo pipefail
@@ -81,12 +85,13 @@ case $V in
     EXTRA=(--trim-end $TRIM,0,0)
     [ "$V" = o ] || EXTRA+=(--data-repeat 1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,3,3) ;;
   s|sH)
-    [ -f runs/data/s53/so/.done ] || { echo "needs the stand-off sets: docs/results/session53/record_so.sh" >&2; exit 1; }
-    SO=runs/data/s53/so
+    SO=${SO:-runs/data/s53/so}
+    [ -f $SO/.done ] || { echo "needs the stand-off sets: docs/results/session53/record_so.sh" >&2; exit 1; }
+    TAG=${SO##*/so}; V=s$TAG${V#s}  # runs/data/s53/soN: s → sN, sH → sNH (FTsN, FTsNH)
     DATA=$(echo "$DATA" | sed "s#runs/data/s19/clean/CoverAndStack#$SO/clean/CoverAndStack#; s#runs/data/s19/noisy/CoverAndStack#$SO/noisy/CoverAndStack#; s#runs/data/s19/pm/a#$SO/pm/a#; s#runs/data/s19/pm/b#$SO/pm/b#; s#runs/data/s38/gm/CoverAndStack#$SO/gm/CoverAndStack#")
     [ "$(echo "$DATA" | tr , '\n' | grep -c "^$SO/")" = 5 ] || { echo "trainFT.sh: FS_DATA changed; fix variant s" >&2; exit 1; }
     EXTRA=(--trim-end $TRIM)
-    [ "$V" = s ] || LR=1e-4 ;;
+    [ "${V%H}" = "$V" ] || LR=1e-4 ;;
   *) echo "trainFT.sh: unknown variant $V (expected p, t, d, L, H, S, c, w, m, j, o, O, s or sH)" >&2; exit 2 ;;
 esac
 SEED=${SEED:-29}
