@@ -442,7 +442,7 @@ def _check_cover_jitter(task: str, cover_jitter: float, place_miss_rate: float) 
                          "centred on the cube, and the stack would not be on the covering cup")
 
 
-def _check_standoff(task: str, standoff: float, standoff_wait: int = STANDOFF_WAIT) -> None:
+def _check_standoff(task: str, standoff: float, standoff_wait: int) -> None:
     """Refuse a stand-off the expert cannot demonstrate, naming why."""
     if not 0 <= standoff_wait <= MAX_STANDOFF_WAIT:
         raise ValueError(f"standoff_wait must be in [0, {MAX_STANDOFF_WAIT}] (steps), got {standoff_wait}")

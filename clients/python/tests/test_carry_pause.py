@@ -23,6 +23,10 @@ def test_the_stand_off_expert_is_still_at_the_stand_off_and_the_plain_one_never(
     plain = [carry_pause.episode(None, env, seed) for seed in range(9000, 9008)]
     for r in with_standoff:
         assert r["carry_steps"] is not None and r["spells"] == [pytest.approx(0.15, abs=0.002)], r
+        # the trace shows the stop: steps that do not move, at the stand-off, among ones that do
+        at_rest = [d for d, moved in r["trace"] if moved == 0.0]
+        assert at_rest and all(abs(d - 0.15) < 0.002 for d in at_rest)
+        assert max(moved for _, moved in r["trace"]) > 0.02
     for r in plain:
         assert r["carry_steps"] is not None and r["spells"] == [], r
     assert "within 0.05 of the stand-off 0.15 in 8" in carry_pause.summary(with_standoff, 0.15)[0]

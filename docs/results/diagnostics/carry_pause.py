@@ -1,6 +1,6 @@
 """Cover-and-Stack, the first carry: does a served policy stop short of the cube, where the stand-off demonstrations wait?
 
-Usage: python docs/results/diagnostics/carry_pause.py HOST:PORT EPISODES [--seed 9000] [--expert [--standoff D]]
+Usage: python docs/results/diagnostics/carry_pause.py HOST:PORT EPISODES [--seed 9000] [--expert] [--standoff D] [--trace]
 
 Closed loop from seeds S..., executing what the server returns, up to the task's step limit.
 Per episode, during the first carry (from the first cup grasp to its release, while the gripper
@@ -14,20 +14,20 @@ policy trained on it does the same: the summary counts the episodes with a spell
 ``BAND`` of the stand-off. The scripted expert with a stand-off stops in it in every episode
 whose carry is longer than the stand-off; without one it does not stop during the carry.
 ``--expert`` rolls the scripted expert instead of the server (HOST:PORT is then ignored).
+``--trace`` also prints each carry's steps above ``HIGH_Z`` as distance-from-the-cube:step-length.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import uuid
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import hamlet_sim  # noqa: F401  (registers the envs)
-from cover_place import ExpertEpisode  # the scripted expert behind the episode interface
+from cover_place import closed_loop
 from hamlet_client import PolicyClient
 from hamlet_sim.expert import MAX_STANDOFF
 
@@ -39,36 +39,29 @@ BAND = 0.05
 
 def episode(client: PolicyClient | None, env: gym.Env, seed: int, standoff: float = 0.0) -> dict[str, Any]:
     """One closed-loop episode: the cube distances of the first carry's still spells (the spell's
-    first step), and the carry's length in steps (None: no cup was grasped)."""
-    obs, _ = env.reset(seed=seed)
-    u = env.unwrapped
-    w = u.world
-    out: dict[str, Any] = {"seed": seed, "spells": [], "carry_steps": None}
+    first step), the carry's length in steps (None: no cup was grasped) and its trace above
+    HIGH_Z: (distance from the cube, how far the gripper moved) per step."""
+    out: dict[str, Any] = {"seed": seed, "spells": [], "carry_steps": None, "trace": []}
     cup: int | None = None
     run, prev = 0, None  # the current spell's length, the gripper's last position
-    t, done = 0, False
-    ctx = (ExpertEpisode(env, seed, standoff=standoff) if client is None
-           else client.start_episode(u.instruction, episode_id=f"pause-{seed}-{uuid.uuid4().hex[:6]}"))
-    with ctx as ep:
-        while not done and t < u.step_limit:
-            for a in ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"]):
-                obs, _, terminated, truncated, _ = env.step(np.clip(a, -1.0, 1.0).astype(np.float32))
-                t += 1
-                done = terminated or truncated
-                if cup is None and w.held is not None and w.objects[w.held].kind == "cup":
-                    cup, out["carry_steps"] = w.held, 0
-                if cup is not None:
-                    if w.held != cup:
-                        return out  # released: the first carry is over
-                    out["carry_steps"] += 1
-                    grip = w.grip.copy()
-                    still = prev is not None and grip[2] > HIGH_Z and float(np.linalg.norm(grip - prev)) < STILL
-                    run = run + 1 if still else 0
-                    if run == MIN_STILL:
-                        out["spells"].append(float(np.hypot(*(grip[:2] - w.objects[0].xy))))
-                    prev = grip
-                if done:
-                    break
+    with contextlib.closing(closed_loop(client, env, seed, "pause", standoff=standoff)) as steps:
+        for w in steps:
+            if cup is None and w.held is not None and w.objects[w.held].kind == "cup":
+                cup, out["carry_steps"] = w.held, 0
+            if cup is None:
+                continue
+            if w.held != cup:
+                break  # released: the first carry is over
+            out["carry_steps"] += 1
+            grip = w.grip.copy()
+            to_cube = float(np.hypot(*(grip[:2] - w.objects[0].xy)))
+            moved = None if prev is None else float(np.linalg.norm(grip - prev))
+            if moved is not None and grip[2] > HIGH_Z:
+                out["trace"].append((to_cube, moved))
+            run = run + 1 if moved is not None and grip[2] > HIGH_Z and moved < STILL else 0
+            if run == MIN_STILL:
+                out["spells"].append(to_cube)
+            prev = grip
     return out
 
 
@@ -97,6 +90,8 @@ def main() -> None:
     p.add_argument("--standoff", type=float, default=0.15, metavar="D",
                    help="the stand-off the summary looks for (default 0.15, record_so.sh's); with --expert "
                    "its carries stop there (pass 0 for the plain expert)")
+    p.add_argument("--trace", action="store_true",
+                   help="also print each carry's steps above z 0.25 as distance-from-the-cube:step-length")
     args = p.parse_args()
     if args.episodes < 1:
         p.error("EPISODES must be at least 1")
@@ -111,6 +106,8 @@ def main() -> None:
             spells = ", ".join(f"{d:.3f}" for d in r["spells"]) or "-"
             print(f"seed {r['seed']}: carry {r['carry_steps'] if r['carry_steps'] is not None else '-'} steps, "
                   f"still at {spells} from the cube", flush=True)
+            if args.trace:
+                print("  " + " ".join(f"{d:.2f}:{m:.3f}" for d, m in r["trace"]), flush=True)
     print("\n".join(summary(rows, args.standoff)))
 
 

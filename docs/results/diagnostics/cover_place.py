@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import uuid
+from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -41,7 +42,7 @@ import numpy as np
 import hamlet_sim  # noqa: F401  (registers the envs)
 from hamlet_client import PolicyClient
 from hamlet_sim import make_expert
-from hamlet_sim.world import COVER_TOL
+from hamlet_sim.world import COVER_TOL, World
 
 
 #: heights that mark a carry: lifted above LIFT_Z, then descending once below DESCENT_Z
@@ -69,6 +70,28 @@ class ExpertEpisode:
 
     def act(self, images: dict, state: np.ndarray) -> list[np.ndarray]:
         return [self.expert(None)]
+
+
+def closed_loop(client: PolicyClient | None, env: gym.Env, seed: int, tag: str,
+                **expert_options: float) -> Iterator[World]:
+    """One closed-loop episode from ``seed``, executing what the server (or, with no client, the
+    scripted expert given ``expert_options``) returns, up to the task's step limit: yields the
+    episode's world after each executed step (a reset makes a new one). A caller that has seen enough
+    stops early; wrap it in ``contextlib.closing`` so that the server's episode ends then."""
+    obs, _ = env.reset(seed=seed)
+    u = env.unwrapped
+    t, done = 0, False
+    ctx = (ExpertEpisode(env, seed, **expert_options) if client is None
+           else client.start_episode(u.instruction, episode_id=f"{tag}-{seed}-{uuid.uuid4().hex[:6]}"))
+    with ctx as ep:
+        while not done and t < u.step_limit:
+            for a in ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"]):
+                obs, _, terminated, truncated, _ = env.step(np.clip(a, -1.0, 1.0).astype(np.float32))
+                t += 1
+                done = terminated or truncated
+                yield u.world
+                if done:
+                    break
 
 
 def episode(client: PolicyClient | None, env: gym.Env, seed: int, hold_open: float | None = None,

@@ -27,14 +27,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import re
-import uuid
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import hamlet_sim  # noqa: F401  (registers the envs)
-from cover_place import ExpertEpisode  # the scripted expert behind the episode interface
+from cover_place import closed_loop
 from hamlet_client import PolicyClient
 from hamlet_sim.expert import MAX_COVER_JITTER
 from hamlet_sim.world import STACK_TOL
@@ -47,34 +46,24 @@ AIMED_RADIUS = 0.1
 def episode(client: PolicyClient | None, env: gym.Env, seed: int, cover_jitter: float = 0.0) -> dict[str, Any]:
     """One closed-loop episode: the cover's offset from the cube, and the stack's offsets from
     the covering cup and from the cube (None where the episode did not get there)."""
-    obs, _ = env.reset(seed=seed)
     u = env.unwrapped
-    w = u.world
     out: dict[str, Any] = {"seed": seed, "cover_offset": None, "stack_from_cup": None, "stack_from_cube": None,
                            "stacked": False}
     cover: int | None = None
-    t, done = 0, False
-    ctx = (ExpertEpisode(env, seed, cover_jitter=cover_jitter) if client is None
-           else client.start_episode(u.instruction, episode_id=f"stack-{seed}-{uuid.uuid4().hex[:6]}"))
-    with ctx as ep:
-        while not done and t < u.step_limit:
-            for a in ep.act({"table": obs["table"], "wrist": obs["wrist"]}, obs["state"]):
-                held_before = w.held
-                obs, _, terminated, truncated, _ = env.step(np.clip(a, -1.0, 1.0).astype(np.float32))
-                t += 1
-                done = terminated or truncated
-                if held_before is not None and w.held is None and w.objects[held_before].kind == "cup":
-                    cube = w.objects[0].xy
-                    if cover is None and u.covered():
-                        cover = held_before
-                        out["cover_offset"] = (w.objects[cover].xy - cube).tolist()
-                    elif cover is not None and held_before != cover:
-                        cup = w.objects[held_before].xy
-                        out["stack_from_cup"] = (cup - w.objects[cover].xy).tolist()
-                        out["stack_from_cube"] = (cup - cube).tolist()
-                        out["stacked"] = bool(u.stacked())
-                        return out
-                if done:
+    held = None  # what the fingers held before the step
+    with contextlib.closing(closed_loop(client, env, seed, "stack", cover_jitter=cover_jitter)) as steps:
+        for w in steps:
+            held_before, held = held, w.held
+            if held_before is not None and w.held is None and w.objects[held_before].kind == "cup":
+                cube = w.objects[0].xy
+                if cover is None and u.covered():
+                    cover = held_before
+                    out["cover_offset"] = (w.objects[cover].xy - cube).tolist()
+                elif cover is not None and held_before != cover:
+                    cup = w.objects[held_before].xy
+                    out["stack_from_cup"] = (cup - w.objects[cover].xy).tolist()
+                    out["stack_from_cube"] = (cup - cube).tolist()
+                    out["stacked"] = bool(u.stacked())
                     break
     return out
 
